@@ -39,7 +39,7 @@ from __future__ import annotations
 import numpy as np
 
 from .dynamics import (EVENT_EPS, SimulationError, Trajectory, DivergenceMonitor,
-                       run_schedule, tangent_basis, vibration_energy)
+                       restart_time, run_schedule, tangent_basis, vibration_energy)
 
 __all__ = ["run_batch", "batch_key"]
 
@@ -578,10 +578,13 @@ class _Records:
 
 def run_batch(setups, *, record_revolutions=None, max_transient_revolutions=None,
               steady_tolerance=None, min_transient_revolutions=1.0, initial=None,
-              on_finished=None, cancel=None):
+              on_finished=None, cancel=None, steady_state=None):
     """Integrate the speeds of ``setups`` in lock step, each until its own steady
-    state, then record it — the criterion and records of
-    :func:`tgear.dynamics.run_dynamics`, speed by speed.
+    state, then record it — the criterion, the shooting (``steady_state``) and
+    the records of :func:`tgear.dynamics.run_dynamics`, speed by speed. The
+    period maps of a shooting run in lock step too (a batch shares the period
+    in steps); a speed whose shooting does not converge leaves the batch (the
+    one-speed driver reruns it and goes on with a transient).
 
     ``setups``: :class:`tgear.dynamics.DynamicSetup` with one :func:`batch_key`.
     ``initial``: per speed (U, V) or None. ``on_finished(i, trajectory)`` is called
@@ -590,6 +593,7 @@ def run_batch(setups, *, record_revolutions=None, max_transient_revolutions=None
     (Newton, bearing state) and the one-speed driver should run it; False for a
     diverging response (the message says where).
     """
+    from .periodic import periodic_steps, shooting_for
     from .signals import steady_state_reached
     if not setups:
         return {}, {}
@@ -619,6 +623,16 @@ def run_batch(setups, *, record_revolutions=None, max_transient_revolutions=None
     sep_steps = np.zeros(B, int)
     monitors = [DivergenceMonitor(s.speed_rpm) for s in setups]
     out, failures = {}, {}
+    # shooting (phase 3): each speed's Shooting, its current iterate and result
+    mode = steady_state or s0.model.config.solver.steady_state
+    n_period = periodic_steps(s0, mode, max_rev) if max_rev * per_rev > 1e-9 else None
+    shooters, iterates, shot = {}, {}, {}
+    if n_period:
+        phase[:] = 3
+        for b, s in enumerate(setups):
+            shooters[b] = shooting_for(s, n_period, max_rev * per_rev, tol)
+            iterates[b] = np.concatenate([ls.U[b], ls.V[b]])
+        ls.restart(np.arange(B), restart_time(s0, 0, ls.dt))
 
     def on_event(idx):
         r = idx[phase[idx] == 1]
@@ -633,7 +647,7 @@ def run_batch(setups, *, record_revolutions=None, max_transient_revolutions=None
                           r["pos"][b].copy(), r["loss"][b].copy(), r["lines"][b].copy(), pk,
                           rec_start[b] / per_rev, n, int(ls.iterations[b]), float(first_sep[b]),
                           int(sep_steps[b]), (setups[b].full(ls.U[b].copy()),
-                                              setups[b].full(ls.V[b].copy())))
+                                              setups[b].full(ls.V[b].copy())), shot.get(b))
         for key in r:
             r[key][b] = 0.0
         phase[b] = 2
@@ -651,6 +665,32 @@ def run_batch(setups, *, record_revolutions=None, max_transient_revolutions=None
             failures[b] = (False, str(exc))
             return False
 
+    def shoot(idx, n):
+        """The period maps of the shooting speeds ``idx`` end at step n."""
+        restart = []
+        for b in idx:
+            nxt = shooters[b].next(iterates[b], np.concatenate([ls.U[b], ls.V[b]]))
+            if nxt is not None:
+                iterates[b] = nxt
+            else:
+                shot[b] = res = shooters[b].result
+                if not res.converged:
+                    phase[b] = 2
+                    ls.alive[b] = False
+                    failures[b] = (True, f"at {setups[b].speed_rpm:.1f} rpm: {res.message}")
+                    continue
+                nxt = res.state
+                phase[b], rec_start[b], peak[b] = 1, n, -np.inf
+            ls.U[b], ls.V[b] = np.split(nxt, 2)
+            ls.prev_key[b] = np.nan     # a new state: Newton starts from the predictor
+            restart.append(b)
+        if restart:
+            r = np.array(restart)
+            ls.restart(r, restart_time(s0, n, ls.dt[r]))
+            for b in r[phase[r] == 1]:
+                if n_rec == 0:
+                    finish(b, n)
+
     if max_rev * per_rev - 1e-9 <= 0:
         phase[:] = 1
         if n_rec == 0:   # nothing to integrate: the static state is the result
@@ -658,7 +698,7 @@ def run_batch(setups, *, record_revolutions=None, max_transient_revolutions=None
                 finish(b, 0)
     n = 0
     while True:
-        idx = np.flatnonzero(ls.alive & (phase < 2))
+        idx = np.flatnonzero(ls.alive & (phase != 2))
         if not len(idx):
             break
         if cancel is not None and cancel.is_set():
@@ -681,6 +721,8 @@ def run_batch(setups, *, record_revolutions=None, max_transient_revolutions=None
             if n - rec_start[b] >= n_rec:
                 if check(b, t[j]):
                     finish(b, n)
+        if n_period and n % n_period == 0:
+            shoot(idx[phase[idx] == 3], n)
         if n % per_rev == 0:
             for j in np.flatnonzero(tr):
                 b = idx[j]

@@ -13,6 +13,10 @@ Sections (``only``):
 * ``sweep`` — a nonlinear speed sweep of the paper's spur model: wall time, s per
   speed, µs per speed-step, one speed at a time and in lock-step batches, on the
   full and the Craig–Bampton reduced structure (``SWEEP_VARIANTS``);
+* ``steady`` — steps to the steady state, transient against shooting
+  (``solver.steady_state``, :mod:`tgear.periodic`) at a few speeds of the paper's
+  spur model without imbalance (mesh-periodic) and with the pinion's only
+  (revolution-periodic): steps before the record, wall time, ΔR, ΔRMS;
 * ``profile`` — where a spur nonlinear Taichi step goes: the cProfile top entries
   and time per layer, and a budget of the step's parts timed one by one;
 * ``startup`` — a fresh process from the interpreter start to "ready to step"
@@ -53,7 +57,7 @@ from .timing import per_call_times
 __all__ = ["SECTIONS", "run_bench", "bench_step", "bench_sweep", "bench_startup", "profile_step",
            "machine_info", "evaluate_targets", "format_report", "write_json"]
 
-SECTIONS = ("mesh", "bearing", "step", "sweep", "profile", "startup")
+SECTIONS = ("mesh", "bearing", "step", "sweep", "steady", "profile", "startup")
 STEP_MODELS = ("paper_spur", "paper_helical")
 STEPS_PER_MESH = 32
 SWEEP_SPEEDS = (1000.0, 8000.0)   # rpm, the paper spur config's [sweep] range
@@ -560,6 +564,58 @@ def evaluate_targets(result: dict) -> list:
 
 # --------------------------------------------------------------------------- driver
 
+STEADY_SPEEDS = (2000.0, 4000.0, 6000.0)
+STEADY_CASES = (("mesh-periodic", {"operating.imbalance_pinion_mm": 0.0,
+                                   "operating.imbalance_gear_mm": 0.0}),
+                ("revolution-periodic", {"operating.imbalance_gear_mm": 0.0}))
+
+
+def bench_steady(speeds=STEADY_SPEEDS, *, cases=STEADY_CASES, steps_per_mesh=None,
+                 reduction_cutoff_hz=24e3, record_revolutions=1.0) -> dict:
+    """Steps and wall time to reach the steady state, ``steady_state`` =
+    "transient" against "periodic" (shooting), one speed at a time on the paper
+    spur model (reduced structure, ``steps_per_mesh``; None: the config's, with
+    its time-step bound), for each case of ``cases`` (config overrides), after a
+    warm-up run (kernel compilation). ``steps_ratio``: the transient's steps before
+    the record over the shooting's; ``speedup``: the transient's wall time (set-up
+    excluded, record included) over the shooting's; ``rel_diff_R`` / ``_rms``:
+    the shooting's R and bearing RMS against the transient's."""
+    from .dynamics import run_dynamics, setup_dynamics
+    from .model import build_model
+    base = _model("paper_spur")
+    out = {"steps_per_mesh": steps_per_mesh, "reduction_cutoff_hz": reduction_cutoff_hz,
+           "record_revolutions": record_revolutions, "cases": {}}
+    _run_steps(setup_dynamics(base, speeds[0], steps_per_mesh=16,
+                              reduction_cutoff_hz=reduction_cutoff_hz), 16)
+    for name, over in cases:
+        model = build_model(base.config.with_overrides(over))
+        rows = []
+        for v in speeds:
+            s = setup_dynamics(model, v, steps_per_mesh=steps_per_mesh,
+                               reduction_cutoff_hz=reduction_cutoff_hz)
+            row = {"speed_rpm": float(v), "steps_per_mesh": s.steps_per_mesh}
+            per_rev = model.gear_pair.z1 * s.steps_per_mesh
+            res = {}
+            for mode in ("transient", "periodic"):
+                t = time.perf_counter()
+                traj = run_dynamics(s, record_revolutions=record_revolutions, steady_state=mode)
+                row[f"{mode}_wall_s"] = time.perf_counter() - t
+                row[f"{mode}_steps_before_record"] = int(round(traj.transient_revolutions * per_rev))
+                R = traj.mesh_force_peak / s.static.mesh_force
+                res[mode] = (R, np.sqrt(np.mean(np.sum(traj.bearing_force ** 2, -1), 0)))
+                if traj.periodic is not None:
+                    row["periods"] = traj.periodic.periods
+                    row["converged"] = bool(traj.periodic.converged)
+            row["steps_ratio"] = row["transient_steps_before_record"] / max(
+                row["periodic_steps_before_record"], 1)
+            row["speedup"] = row["transient_wall_s"] / row["periodic_wall_s"]
+            row["rel_diff_R"] = float(res["periodic"][0] / res["transient"][0] - 1)
+            row["rel_diff_rms"] = float(np.max(np.abs(res["periodic"][1] / res["transient"][1] - 1)))
+            rows.append(row)
+        out["cases"][name] = rows
+    return out
+
+
 def run_bench(only=SECTIONS, *, quick=False, repeats=None, log=None) -> dict:
     """Run the sections in ``only``; ``quick`` for small sizes and few repeats.
 
@@ -584,6 +640,8 @@ def run_bench(only=SECTIONS, *, quick=False, repeats=None, log=None) -> dict:
         "step": lambda: bench_step(n_steps=32 if quick else 416, n_short=8 if quick else 16,
                                    repeats=reps),
         "sweep": lambda: bench_sweep(2 if quick else 32),
+        "steady": lambda: bench_steady(STEADY_SPEEDS[1:2] if quick else STEADY_SPEEDS,
+                                       steps_per_mesh=16 if quick else None),
         "profile": lambda: profile_step(n_steps=64 if quick else 832, repeats=max(reps, 3)),
         "startup": lambda: bench_startup(1 if quick else 3),
     }
@@ -695,6 +753,25 @@ def format_report(result: dict) -> str:
                          f"| {v['s_per_speed']:.2f} | {v['us_per_speed_step']:.0f} "
                          f"| {v['setup_s_per_speed']:.2f} | {v['us_per_speed_step_stepping']:.0f} "
                          f"| {v['speedup']:.2f}× | {v['max_rel_diff_R']:.1e} | {v['failed']} |")
+        lines.append("")
+    if "steady" in result:
+        st = result["steady"]
+        spm = st['steps_per_mesh'] or "the config's"
+        lines += [f"Steady state, transient vs shooting (paper spur, {spm} steps "
+                  f"per mesh, reduced {st['reduction_cutoff_hz'] / 1e3:g} kHz, "
+                  f"{st['record_revolutions']:g} revolution recorded):", "",
+                  "| case | rpm | steps per mesh | steps before record: transient / shooting | ratio | periods "
+                  "| wall (s): transient / shooting | speed-up | ΔR/R | ΔRMS/RMS |",
+                  "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
+        for case, rows in st["cases"].items():
+            for r in rows:
+                lines.append(
+                    f"| {case} | {r['speed_rpm']:.0f} | {r['steps_per_mesh']} "
+                    f"| {r['transient_steps_before_record']} / "
+                    f"{r['periodic_steps_before_record']} | {r['steps_ratio']:.1f}× "
+                    f"| {r.get('periods', '—')}{'' if r.get('converged', True) else ' (not converged)'} "
+                    f"| {r['transient_wall_s']:.2f} / {r['periodic_wall_s']:.2f} "
+                    f"| {r['speedup']:.2f}× | {r['rel_diff_R']:.1e} | {r['rel_diff_rms']:.1e} |")
         lines.append("")
     if "startup" in result:
         st = result["startup"]

@@ -240,6 +240,12 @@ SCHEMA: dict[str, tuple[Key, ...]] = {
               "within 0.5 %, docs/dynamics.md); empty: the full model"),
         K("bearing_model", kind=str, default="nonlinear", choices=("linear", "nonlinear"),
           doc="linearised (P6) or nonlinear (P4) bearing forces"),
+        K("steady_state", kind=str, default="auto", choices=("auto", "periodic", "transient"),
+          doc="how the steady state is reached: 'transient' integrates revolutions until R "
+              "and RMS settle; 'periodic' solves the periodic state by shooting over one "
+              "forcing period (the mesh period, or a revolution with a pinion imbalance; "
+              "docs/dynamics.md); 'auto': periodic where that period is shorter than a "
+              "pinion revolution (no imbalance: the mesh period), else transient"),
         K("max_transient_revolutions", default=20.0, lo=0.0, doc="transient cap"),
         K("steady_tolerance", default=0.005, lo=0.0, lo_open=True,
           doc="relative change of R and RMS between windows that means steady"),

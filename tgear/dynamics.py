@@ -504,6 +504,7 @@ class Trajectory:
     mesh_separation_time: float = float("nan")   # first instant all contact points are open (s)
     mesh_separated_steps: int = 0                # steps of the record with every contact open
     final_state: tuple = None                    # (U, V) at the end (continuation)
+    periodic: object = None                      # tgear.periodic.PeriodicResult when shot
 
 
 def _film_forces(s: DynamicSetup, U, V, forces: _Forces):
@@ -603,17 +604,23 @@ def run_schedule(s: DynamicSetup, record_revolutions=None, max_transient_revolut
 
 def run_dynamics(s: DynamicSetup, *, record_revolutions=None, max_transient_revolutions=None,
                  steady_tolerance=None, min_transient_revolutions=1.0, progress=None,
-                 cancel=None, initial=None) -> Trajectory:
+                 cancel=None, initial=None, steady_state=None) -> Trajectory:
     """Integrate from the static state until steady, then record.
 
-    The transient runs in windows of one pinion revolution; it ends when R and
-    the RMS bearing reactions of a window change by less than
-    ``steady_tolerance`` from the window one forcing period earlier (or at
-    ``max_transient_revolutions``).
+    ``steady_state`` (default: the config's ``solver.steady_state``) says how the
+    steady state is reached. "transient": the transient runs in windows of one
+    pinion revolution; it ends when R and the RMS bearing reactions of a window
+    change by less than ``steady_tolerance`` from the window one forcing period
+    earlier (or at ``max_transient_revolutions``). "periodic": the periodic
+    state is solved by shooting over one forcing period (:mod:`tgear.periodic`;
+    its state repeats to a tenth of ``steady_tolerance``), and if that does not
+    converge the transient goes on from its best state; "auto": periodic where
+    the forcing period is at most one pinion revolution (no gear imbalance).
     Then ``record_revolutions`` are recorded. ``initial``: (U, V) to start from
     instead of the static state at rest (see :func:`continued_state`); the final
     state is returned in ``Trajectory.final_state``.
     """
+    from .periodic import periodic_steps
     from .signals import steady_state_reached
 
     z1 = s.model.gear_pair.z1
@@ -641,7 +648,7 @@ def run_dynamics(s: DynamicSetup, *, record_revolutions=None, max_transient_revo
     separation = {"first": float("nan"), "record_steps": 0}
     monitor = DivergenceMonitor(s.speed_rpm)
 
-    def advance(U, V, A, t, n, record=None, recorded=False):
+    def advance(U, V, A, t, n, record=None, recorded=False, monitored=True):
         nonlocal steps
         for k in range(n):
             if cancel is not None and cancel.is_set():
@@ -656,7 +663,8 @@ def run_dynamics(s: DynamicSetup, *, record_revolutions=None, max_transient_revo
                     separation["record_steps"] += 1
             if record is not None:
                 record(k, U, V, t)
-        monitor.check(vibration_energy(s, U, V), t)
+        if monitored:
+            monitor.check(vibration_energy(s, U, V), t)
         return U, V, A, t
 
     def make_recorder(n):
@@ -674,9 +682,24 @@ def run_dynamics(s: DynamicSetup, *, record_revolutions=None, max_transient_revo
             buf["lines"][k] = forces.line_force
         return buf, rec
 
+    mode = steady_state or s.model.config.solver.steady_state
+    n_period = periodic_steps(s, mode, max_rev)
+    periodic = None
+    if n_period and max_rev * per_rev > 1e-9:
+        def period_map(x):
+            U, V = np.split(x, 2)
+            A = _restart_acceleration(s, forces, U, V, restart_time(s, steps))
+            U, V, _, _ = advance(U, V, A, steps * s.dt, n_period, monitored=False)
+            return np.concatenate([U, V])
+
+        U, V, periodic = _shoot(s, period_map, n_period, U, V, max_rev * per_rev, tol)
+        transient = steps
+        A = _restart_acceleration(s, forces, U, V, restart_time(s, steps))
+        if progress is not None:
+            progress(transient / per_rev)
     # windows of one pinion revolution, compared ``lag`` windows apart (run_schedule)
     history = []
-    while transient < max_rev * per_rev - 1e-9:
+    while (periodic is None or not periodic.converged) and transient < max_rev * per_rev - 1e-9:
         buf, rec = make_recorder(per_rev)
         U, V, A, t = advance(U, V, A, t, per_rev, rec)
         transient += per_rev
@@ -694,7 +717,38 @@ def run_dynamics(s: DynamicSetup, *, record_revolutions=None, max_transient_revo
     return Trajectory(buf["t"], buf["fm"], buf["te"], buf["fb"], buf["pos"], buf["loss"],
                       buf["lines"], peak, transient / per_rev, steps,
                       sum(nm.evaluations for nm in integ.values()),
-                      separation["first"], separation["record_steps"], (s.full(U), s.full(V)))
+                      separation["first"], separation["record_steps"], (s.full(U), s.full(V)),
+                      periodic)
+
+
+def restart_offset(s: DynamicSetup, n: int) -> float:
+    """Where (in steps after n Δt) the equation of motion gives the acceleration of
+    a state restarted at the start of step n: 0, or just after n Δt when a
+    resolved contact event lies on that step boundary (the entering line counted
+    in, as the split step before it ends, :func:`_step_with_events`) — at the
+    event instant itself the contact set is decided by rounding."""
+    events = s.step_events(n - 1)
+    if events and events[-1][0] == 1.0:
+        return events[-1][2] - 1.0 + EVENT_EPS
+    return 0.0
+
+
+def restart_time(s: DynamicSetup, n: int, dt=None):
+    """n Δt + :func:`restart_offset` Δt (``dt``: the step, or steps of a batch)."""
+    dt = s.dt if dt is None else dt
+    return n * dt + restart_offset(s, n) * dt
+
+
+def _shoot(s: DynamicSetup, period_map, n_period, U, V, max_steps, steady_tolerance):
+    """(U, V, PeriodicResult): the periodic state by shooting from (U, V) over
+    periods of ``n_period`` steps (:func:`tgear.periodic.solve_periodic`); not
+    converged, the best state."""
+    from .periodic import shooting_for, solve_periodic
+    shooting = shooting_for(s, n_period, max_steps, steady_tolerance)
+    res = solve_periodic(period_map, np.concatenate([U, V]), shooting,
+                         recoverable=(SimulationError,))
+    U, V = np.split(res.state, 2)
+    return U, V, res
 
 
 def _linear_mesh_force(s, U):
@@ -747,6 +801,8 @@ def _restart_acceleration(s, forces, U, V, t_eval):
     if len(s.nl_dofs):
         fs, _, _ = forces(U[s.nl_dofs], V[s.nl_dofs], t_eval)
         F[s.nl_dofs] -= fs
+    if s.Minv is None:
+        s.Minv = np.linalg.inv(s.M)
     return s.Minv @ F
 
 

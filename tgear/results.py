@@ -84,6 +84,8 @@ METADATA: dict[str, tuple[str | None, str]] = {
     "bearing_reaction_static": ("N", "static bearing reaction on the housing"),
     "line_force": ("N", "force on each potential contact line (from the zone entry)"),
     "transient_revolutions": ("1", "pinion revolutions of transient before the record"),
+    "shooting_periods": ("1", "forcing periods integrated by the periodic steady-state "
+                              "solver (0: a transient only)"),
     "status": (None, "run status (ok or failed)"),
     "message": (None, "error message of a failed run"),
 }

@@ -25,7 +25,7 @@ N_SIDEBANDS = 2
 SUMMARY_VARS = ("dynamic_coefficient", "bearing_reaction_rms", "bearing_reaction_rms_dynamic",
                 "bearing_spectrum", "mesh_force_spectrum", "modulation_index", "contact_loss_max",
                 "harmonic_amplitude", "sideband_amplitude", "transient_revolutions",
-                "mesh_separation_fraction", "time_steps_per_mesh")
+                "mesh_separation_fraction", "time_steps_per_mesh", "shooting_periods")
 
 
 def simulate(model, speed_rpm, bearing_model="nonlinear", *, mesh_model="nonlinear",
@@ -134,6 +134,7 @@ def run_to_dataset(setup, traj) -> xr.Dataset:
             "mesh_separation_fraction": ((), traj.mesh_separated_steps / max(len(traj.time), 1)),
             "time_steps_per_mesh": ((), float(setup.steps_per_mesh)),
             "transient_revolutions": ((), traj.transient_revolutions),
+            "shooting_periods": ((), float(traj.periodic.periods if traj.periodic else 0)),
         },
         coords={"time": traj.time, "bearing": names, "axis": ["x", "y"], "order": order,
                 "harmonic": np.arange(1, N_HARMONICS + 1),
@@ -145,10 +146,18 @@ def run_to_dataset(setup, traj) -> xr.Dataset:
             "transient_revolutions": traj.transient_revolutions,
             "recorded_revolutions": n_rev_rec,
             "time_steps": traj.steps,
+            "steady_state": _steady_state_label(traj),
             # first instant every contact point of the zone was open (NaN: never)
             "first_mesh_separation_s": float(traj.mesh_separation_time),
         })
     return _annotate(ds)
+
+
+def _steady_state_label(traj) -> str:
+    p = traj.periodic
+    if p is None:
+        return "transient"
+    return "periodic" if p.converged else "transient after shooting"
 
 
 def _attrs(setup) -> dict:
