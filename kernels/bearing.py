@@ -34,7 +34,7 @@ from tgear.kernels.runtime import _import_taichi, ensure_taichi
 
 ti = _import_taichi()  # import only: no ti.init here
 
-__all__ = ["N_GAUSS", "NZ_MAX", "PACKED_WIDTH", "force_many", "force_packed",
+__all__ = ["N_GAUSS", "NZ_MAX", "PACKED_WIDTH", "force_many", "force_packed", "prepare_force_packed",
            "force_tilted_many", "tilted_rule_table"]
 
 #: Gauss–Legendre points on the film zone (the NumPy twin uses the same number).
@@ -256,6 +256,27 @@ def force_packed(work):
     work[bad, 9:] = 0.0
     work[bad, 19] = 2.0
     return work
+
+
+def prepare_force_packed(work):
+    """A zero-argument callable doing :func:`force_packed` on this ``work`` array,
+    its launch context built once (:func:`tgear.kernels.runtime.prepared_launch`):
+    the solver's hot path, which refreshes columns 0–4 of the same array before
+    every call. Non-finite inputs take :func:`force_packed`'s guarded path."""
+    from .runtime import prepared_launch
+    force_packed(work)           # validates the array and compiles the kernel
+    n = work.shape[0] * work.shape[1]
+    launch = prepared_launch(_packed_serial if n < SERIAL_BELOW_ALIGNED else _packed_parallel,
+                             work, _gauss())
+    inputs = work[..., :9]
+
+    def call():
+        if np.isfinite(inputs).all():
+            launch()
+        else:
+            force_packed(work)
+        return work
+    return call
 
 
 # ---------------------------------------------------------------- tilted journal

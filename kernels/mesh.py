@@ -167,6 +167,7 @@ class MeshWorkspace:
         self.X = self.work[len(static):len(static) + nb * nx].reshape(nb, nx)
         self.out = self.work[len(static) + nb * nx:].reshape(nb, lay["size"])
         self.serial = nb * mesh.n_points < PARALLEL_POINTS
+        self._launch = None
         self.state = None
         if nb == 1:
             st = self.views(self.out)
@@ -187,13 +188,20 @@ class MeshWorkspace:
         return MeshState(view("delta"), view("force"), view("k"), out[:, 0], out[:, 1:1 + nm], K)
 
     def launch(self):
-        _get_kernel()(self.work, self.nb, self.need_K, self.serial)
+        """Evaluate the states already in ``X`` (one launch, its context prepared
+        once: :func:`tgear.kernels.runtime.prepared_launch`)."""
+        if self._launch is None:
+            from .runtime import prepared_launch
+            k = _get_kernel()
+            self._launch = prepared_launch(k.kernel, self.work, self.nb, self.need_K,
+                                           bool(self.serial), ordinary=k)
+        self._launch()
 
     def evaluate(self, q, theta1) -> MeshState:
         """The mesh at q (n_m,), θ1 (float) (nb = 1); the returned arrays are reused."""
         self.X[0, 0] = theta1
         self.X[0, 1:] = q
-        _get_kernel()(self.work, 1, self.need_K, self.serial)
+        self.launch()
         return self.state
 
 
@@ -373,6 +381,7 @@ def _build(ti):
             out = work[n_s + nb * nx:].reshape(nb, -1)
             check_finite("mesh contact", out, X)
 
+    launch.kernel = contact     # the Taichi kernel itself (prepared launches)
     return launch
 
 

@@ -19,7 +19,7 @@ import os
 import threading
 
 __all__ = ["ensure_taichi", "TaichiRuntimeError", "is_initialised", "debug_enabled",
-           "check_finite", "KernelOutputError"]
+           "check_finite", "KernelOutputError", "prepared_launch", "plain_launches"]
 
 _lock = threading.Lock()
 _init_pid: int | None = None
@@ -121,3 +121,69 @@ def ensure_taichi(num_threads: int | None = None):
         ti.sync()
         _init_pid = pid
         return ti
+
+
+def plain_launches() -> bool:
+    """``TGEAR_PLAIN_LAUNCH=1`` (or debug mode): every kernel call goes through
+    Taichi's ordinary call path instead of :func:`prepared_launch`."""
+    flag = os.environ.get("TGEAR_PLAIN_LAUNCH", "").strip().lower()
+    return debug_enabled() or flag not in ("", "0", "false", "off")
+
+
+def prepared_launch(kernel, *args, ordinary=None):
+    """A zero-argument callable that launches the Taichi kernel ``kernel(*args)``
+    (``ordinary``: the callable of the ordinary path, default ``kernel``, e.g. a
+    wrapper with debug checks).
+
+    Taichi's ordinary call re-inspects and re-packs every argument at every
+    launch: ~40 µs of Python for a one-array kernel on these machines, where the
+    launch itself costs ~6 µs (``tgear bench --only profile``: ``kernel_impl.py``
+    was a third of a time step). The solver's kernels are called with the same
+    arguments every time — one persistent work array whose contents change, and
+    fixed scalars — so the launch context is built once here (the arguments set
+    as Taichi's ``Kernel.launch_kernel`` sets them, taichi 1.7) and each call is
+    the compiled kernel's launch alone. The arrays must stay allocated and
+    C-contiguous (they are kept referenced here); writes into them are seen by
+    the next launch. Falls back to the ordinary call when the Taichi internals
+    differ or :func:`plain_launches` says so; tests/test_runtime.py checks both
+    paths give identical results."""
+    import numpy as np
+
+    def plain():
+        return (ordinary or kernel)(*args)
+
+    if plain_launches():
+        return plain
+    try:
+        ti = ensure_taichi()
+        from taichi.lang import impl
+        primal = kernel._primal
+        t_kernel = primal.compiled_kernels[primal.ensure_compiled(*args)]
+        ctx = t_kernel.make_launch_context()
+        slot = 0
+        for spec, value in zip(primal.arguments, args):
+            if isinstance(spec.annotation, ti.template):
+                continue
+            if isinstance(value, np.ndarray):
+                if not (value.flags.c_contiguous and value.dtype == np.float64):
+                    return plain
+                ctx.set_arg_external_array_with_shape((slot,), int(value.ctypes.data),
+                                                      value.nbytes, value.shape, 0)
+            elif isinstance(value, (bool, int, np.integer)):
+                ctx.set_arg_int((slot,), int(value))
+            elif isinstance(value, (float, np.floating)):
+                ctx.set_arg_float((slot,), float(value))
+            else:
+                return plain
+            slot += 1
+        if primal.return_type is not None or getattr(primal, "has_print", False):
+            return plain
+        prog = impl.get_runtime().prog
+        compiled = prog.compile_kernel(prog.config(), prog.get_device_caps(), t_kernel)
+        launch = prog.launch_kernel
+    except Exception:   # other Taichi internals: the ordinary path still works
+        return plain
+
+    def prepared(_keep=args):
+        launch(compiled, ctx)
+    return prepared

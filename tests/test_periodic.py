@@ -167,7 +167,7 @@ def test_forcing_period_and_modes(spur_model):
     assert P.periodic_steps(s_both, "auto", 20) is None
     assert P.periodic_steps(s_none, "transient", 20) is None
     with pytest.raises(ValueError, match=r"solver.steady_state = 'periodic'.*4082 mesh periods.*"
-                                         r"imbalance_gear_mm = 0"):
+                                         r"hunting period.*imbalance_\*_mm = 0"):
         P.periodic_steps(s_both, "periodic", 20)
     with pytest.raises(ValueError, match="allowed auto, periodic, transient"):
         P.periodic_steps(s_none, "shooting", 20)
@@ -177,6 +177,21 @@ def test_forcing_period_and_modes(spur_model):
     assert P.periodic_steps(s_pin, "auto", 20) is None       # a revolution: no gain
     assert P.periodic_steps(s_pin, "periodic", 20) == z1 * 32
     assert P.periodic_steps(s_pin, "periodic", 0) is None    # no transient asked for
+    assert P.periodic_steps(s_none, "auto", 0.01) is None    # budget below a mesh period
+    with pytest.raises(ValueError, match=r"the pinion \(imbalance\) turns once in 26") as err:
+        P.periodic_steps(s_pin, "periodic", 0.5)
+    assert "gear" not in str(err.value).split("pinion revolutions")[1].split("more than")[0]
+    # pitch errors: one pinion tooth off makes the response repeat once per revolution
+    errs = [0.0] * z1
+    errs[5] = 20.0
+    pitched = build_model(load_config(m.config.source, {"mesh.pitch_error_pinion_um": errs}))
+    assert P.forcing_period_meshes(pitched, imbalance=False) == z1
+    s_pitch = _setup(pitched, 5000.0, imbalance=False)
+    assert P.periodic_steps(s_pitch, "auto", 20) is None
+    assert P.periodic_steps(s_pitch, "periodic", 20) == z1 * 32
+    # a constant mesh without imbalance: constant forcing, nothing to shoot
+    s_lin = _setup(m, 5000.0, imbalance=False, mesh_model="linear")
+    assert P.periodic_steps(s_lin, "periodic", 20) is None
 
 
 # ----------------------------------------------------------------- the spur model
@@ -238,15 +253,56 @@ def test_not_converged_goes_on_with_a_transient(spur_model, monkeypatch):
     traj = run_dynamics(s, record_revolutions=1, steady_state="periodic")
     assert not traj.periodic.converged and traj.periodic.periods == 2
     assert "not periodic" in traj.periodic.message
-    assert traj.transient_revolutions >= 2 * 32 / (26 * 32) + 1.0
+    assert traj.transient_revolutions >= 2 / 26 + 2.0    # two windows at least
     ref = run_dynamics(s, record_revolutions=1, steady_state="transient")
     assert abs(_summary(s, traj)[0] / _summary(s, ref)[0] - 1) < 1e-3
 
 
+def test_rejected_shot_state_goes_on_with_a_transient(spur_model, monkeypatch):
+    """When the record from the shot state does not repeat it (Shooting.verify: an
+    unstable orbit; forced here), the transient goes on from the record's end and
+    the record is taken again: the result says rejected, R stays that of the
+    transient within 1e-3. verify itself: the converged state passes with a drift
+    below the tolerance, a perturbed one fails."""
+    from tgear.dynamics import run_dynamics
+    s = _setup(spur_model, 5000.0, imbalance=False)
+    calls = []
+    real = P.Shooting.verify
+
+    def reject(self, x_end, tolerance):
+        calls.append(real(self, x_end, tolerance))
+        assert calls[-1] and self.record_drift < tolerance
+        assert not real(self, x_end + 2e-2 * (x_end - self.x_static), tolerance)
+        return False
+    monkeypatch.setattr(P.Shooting, "verify", reject)
+    traj = run_dynamics(s, record_revolutions=1, steady_state="periodic")
+    assert calls == [True]
+    assert not traj.periodic.converged and "rejected" in traj.periodic.message
+    assert traj.transient_revolutions >= traj.periodic.periods / 26 + 1 + 1
+    monkeypatch.undo()
+    ref = run_dynamics(s, record_revolutions=1, steady_state="transient")
+    assert abs(_summary(s, traj)[0] / _summary(s, ref)[0] - 1) < 1e-3
+
+
+def test_continuation_starts_the_shooting_closer(spur_runs, spur_model):
+    """From the neighbouring speed's final state (continued_state) the shooting
+    converges in fewer periods than from the static state."""
+    from tgear.dynamics import continued_state, run_dynamics
+    s, ref, tra, per = spur_runs
+    s2 = _setup(spur_model, 5100.0, imbalance=False)
+    cold = run_dynamics(s2, record_revolutions=1, steady_state="periodic")
+    U, V = per.final_state
+    warm = run_dynamics(s2, record_revolutions=1, steady_state="periodic",
+                        initial=continued_state(s2, (U, V, s.static.displacement, s.speed_rpm)))
+    assert cold.periodic.converged and warm.periodic.converged
+    assert warm.periodic.periods < cold.periodic.periods
+    assert abs(warm.mesh_force_peak / cold.mesh_force_peak - 1) < 1e-3
+
+
 def test_batch_shoots_as_the_one_speed_driver(spur_model, monkeypatch):
-    """Three speeds shot in lock step: the records, iteration counts and shooting
-    residuals of the one-speed driver (1e-9); a speed whose shooting is cut short
-    leaves the batch for a rerun."""
+    """Three speeds shot in lock step: the records and iteration counts of the
+    one-speed driver (1e-9), its shooting residuals (1e-6: ratios of small
+    norms); a speed whose shooting is cut short leaves the batch for a rerun."""
     from tgear.batch import run_batch
     from tgear.dynamics import run_dynamics
     setups = [_setup(spur_model, sp, imbalance=False) for sp in (3500.0, 4500.0, 6000.0)]
@@ -264,3 +320,18 @@ def test_batch_shoots_as_the_one_speed_driver(spur_model, monkeypatch):
     monkeypatch.setattr(P, "MAX_PERIODS", 2)
     out, failures = run_batch(setups[:1], record_revolutions=0.5, steady_state="periodic")
     assert not out and failures[0][0] is True and "not periodic" in failures[0][1]
+
+
+def test_batch_hands_a_rejected_shot_state_to_the_one_speed_driver(spur_model, monkeypatch):
+    """A speed whose record does not repeat its shot state (verify fails; forced)
+    leaves the batch with a rerun flag and the verify message."""
+    from tgear.batch import run_batch
+
+    def reject(self, x_end, tolerance):
+        self.record_drift, self.converged = 1.0, False
+        self.failure = "the record drifted (test)"
+        return False
+    monkeypatch.setattr(P.Shooting, "verify", reject)
+    s = _setup(spur_model, 4500.0, imbalance=False)
+    out, failures = run_batch([s], record_revolutions=0.5, steady_state="periodic")
+    assert not out and failures[0][0] is True and "drifted (test)" in failures[0][1]

@@ -4,6 +4,8 @@ import subprocess
 import sys
 import textwrap
 
+import numpy as np
+
 
 def run(code):
     return subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True,
@@ -48,3 +50,66 @@ def test_initialises_once_in_f64():
         print(is_initialised(), ti is ti2, ti.lang.impl.get_runtime().default_fp == ti.f64)
     """)
     assert r.stdout.strip() == "True True True", r.stderr
+
+
+def _spur_model():
+    from tgear.config import default_config_path, load_config
+    from tgear.model import build_model
+    return build_model(load_config(default_config_path("paper_spur")))
+
+
+def test_prepared_launch_equals_the_ordinary_call():
+    """The launch context built once (prepared_launch) against Taichi's ordinary
+    call, on the solver's two hot kernels with changing inputs in the same work
+    array: bit-identical outputs, 20 states each (mesh: θ1 and q; bearings: the
+    journal states)."""
+    from tgear.bearing import BearingBatch
+    from tgear.kernels import bearing as kb
+    from tgear.kernels import mesh as km
+    model = _spur_model()
+    rng = np.random.default_rng(7)
+    ws = km.MeshWorkspace(model.mesh, need_K=True)
+    plain = km._get_kernel()
+    bb = BearingBatch([b.bearing for b in model.bearings], 3)
+    bb.work[..., 4] = 520.0
+    for _ in range(20):
+        ws.X[0, 0] = rng.uniform(0, 1)
+        ws.X[0, 1:] = rng.normal(size=model.mesh.n_dofs) * 1e-6
+        ws.launch()
+        fast = ws.out.copy()
+        ws.out[:] = 0.0
+        plain(ws.work, 1, ws.need_K, ws.serial)
+        assert np.array_equal(fast, ws.out)
+        bb.work[..., :4] = rng.normal(size=(4, 3, 4)) * [2e-5, 2e-5, 1e-3, 1e-3]
+        bb.launch()
+        fast = bb.work.copy()
+        bb.work[..., 9:] = 0.0
+        kb.force_packed(bb.work)
+        assert np.array_equal(fast, bb.work)
+    assert ws._launch.__name__ == "prepared" and bb._launch is not None
+
+
+def test_prepared_launch_falls_back_to_the_ordinary_call(monkeypatch):
+    """TGEAR_PLAIN_LAUNCH=1, a non-contiguous array or an argument of another
+    type give the ordinary call (same results); non-finite bearing inputs take
+    force_packed's guarded path (status 2, zero outputs)."""
+    from tgear.bearing import BearingBatch
+    from tgear.kernels import mesh as km
+    from tgear.kernels.runtime import prepared_launch
+    model = _spur_model()
+    ws = km.MeshWorkspace(model.mesh, need_K=False)
+    kern = km._get_kernel().kernel
+    monkeypatch.setenv("TGEAR_PLAIN_LAUNCH", "1")
+    serial = bool(ws.serial)
+    assert prepared_launch(kern, ws.work, 1, 0, serial).__name__ == "plain"
+    monkeypatch.delenv("TGEAR_PLAIN_LAUNCH")
+    assert prepared_launch(kern, ws.work, 1, 0, serial).__name__ == "prepared"
+    strided = np.zeros(2 * len(ws.work))[::2]
+    assert prepared_launch(kern, strided, 1, 0, serial).__name__ == "plain"
+    assert prepared_launch(kern, ws.work, "1", 0, serial).__name__ == "plain"
+    bb = BearingBatch([b.bearing for b in model.bearings], 1)
+    bb.work[..., 4] = 520.0
+    bb.work[0, 0, 0] = np.nan
+    bad = bb.launch()
+    assert bad[0, 0] and not bad[1:].any()
+    assert bb.work[0, 0, 19] == 2.0 and np.all(bb.work[0, 0, 9:19] == 0.0)

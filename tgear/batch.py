@@ -625,7 +625,7 @@ def run_batch(setups, *, record_revolutions=None, max_transient_revolutions=None
     out, failures = {}, {}
     # shooting (phase 3): each speed's Shooting, its current iterate and result
     mode = steady_state or s0.model.config.solver.steady_state
-    n_period = periodic_steps(s0, mode, max_rev) if max_rev * per_rev > 1e-9 else None
+    n_period = periodic_steps(s0, mode, max_rev)
     shooters, iterates, shot = {}, {}, {}
     if n_period:
         phase[:] = 3
@@ -640,6 +640,15 @@ def run_batch(setups, *, record_revolutions=None, max_transient_revolutions=None
             peak[r] = np.maximum(peak[r], rec.mesh_force(r, ls.U[r], ls.forces))
 
     def finish(b, n):
+        if b in shot and shot[b].converged and n_rec % n_period == 0:
+            # the record integrated the shot state over whole periods: it must repeat
+            ok = shooters[b].verify(np.concatenate([ls.U[b], ls.V[b]]), tol)
+            shot[b] = shooters[b].result
+            if not ok:   # the one-speed driver goes on with a transient
+                phase[b] = 2
+                ls.alive[b] = False
+                failures[b] = (True, f"at {setups[b].speed_rpm:.1f} rpm: {shot[b].message}")
+                return
         r = rec.rec
         fm = r["fm"][b]
         pk = max(float(np.max(fm)) if n_rec else 0.0, float(peak[b])) if n_rec else 0.0
@@ -707,7 +716,7 @@ def run_batch(setups, *, record_revolutions=None, max_transient_revolutions=None
         keep = ls.alive[idx]
         idx, t = idx[keep], t[keep]
         n += 1
-        lost = ls.forces.loss[idx] >= 1.0
+        lost = (ls.forces.loss[idx] >= 1.0) & (phase[idx] != 3)   # not while shooting
         new = lost & np.isnan(first_sep[idx])
         first_sep[idx[new]] = t[new]
         tr, rc = phase[idx] == 0, phase[idx] == 1

@@ -172,6 +172,7 @@ class BearingBatch:
         self.work = np.zeros((len(bearings), int(m), 20))
         self.work[..., 5:9] = pack_params(bearings)[:, None, :]
         self._mod = _backend(backend)
+        self._launch = None
         self.F = self.work[..., 9:11]
         self.J = self.work[..., 11:19].reshape(self.work.shape[:2] + (2, 4))
 
@@ -185,8 +186,11 @@ class BearingBatch:
 
     def launch(self):
         """Evaluate the states already in ``work[..., :5]``; returns the bad ones
-        (nb, m): flagged by the kernel (outside the clearance, …) or not finite."""
-        self._mod.force_packed(self.work)
+        (nb, m): flagged by the kernel (outside the clearance, …) or not finite.
+        The launch is prepared once for ``work`` (``prepare_force_packed``)."""
+        if self._launch is None:
+            self._launch = self._mod.prepare_force_packed(self.work)
+        self._launch()
         return (self.work[..., 19] != 0) | ~np.isfinite(self.work[..., 9:19]).all(axis=-1)
 
 

@@ -243,9 +243,9 @@ SCHEMA: dict[str, tuple[Key, ...]] = {
         K("steady_state", kind=str, default="auto", choices=("auto", "periodic", "transient"),
           doc="how the steady state is reached: 'transient' integrates revolutions until R "
               "and RMS settle; 'periodic' solves the periodic state by shooting over one "
-              "forcing period (the mesh period, or a revolution with a pinion imbalance; "
-              "docs/dynamics.md); 'auto': periodic where that period is shorter than a "
-              "pinion revolution (no imbalance: the mesh period), else transient"),
+              "forcing period (the mesh period; Z1 or Z2 mesh periods with a pinion or gear "
+              "imbalance or pitch errors, the hunting period with both; docs/dynamics.md); "
+              "'auto': periodic where that period is the mesh period, else transient"),
         K("max_transient_revolutions", default=20.0, lo=0.0, doc="transient cap"),
         K("steady_tolerance", default=0.005, lo=0.0, lo_open=True,
           doc="relative change of R and RMS between windows that means steady"),

@@ -572,8 +572,9 @@ def continued_state(s: DynamicSetup, previous) -> tuple:
     """Initial (U, V) at this speed from the final state of a run at a neighbouring
     speed (continuation): the elastic displacement about the static state is kept,
     the velocities are scaled by the speed ratio (the response is driven at
-    harmonics of the rotation). Both runs start and end at whole pinion
-    revolutions, so the mesh phase matches."""
+    harmonics of the rotation). Both runs start and end at whole forcing
+    periods (pinion revolutions, or mesh periods when the steady state was shot
+    without imbalance), so the phase of the forcing matches."""
     U_prev, V_prev, static_prev, speed_prev = previous
     U = s.static.displacement + (U_prev - static_prev)
     V = V_prev * (s.speed_rpm / speed_prev)
@@ -614,8 +615,11 @@ def run_dynamics(s: DynamicSetup, *, record_revolutions=None, max_transient_revo
     earlier (or at ``max_transient_revolutions``). "periodic": the periodic
     state is solved by shooting over one forcing period (:mod:`tgear.periodic`;
     its state repeats to a tenth of ``steady_tolerance``), and if that does not
-    converge the transient goes on from its best state; "auto": periodic where
-    the forcing period is at most one pinion revolution (no gear imbalance).
+    converge — or the record from it does not repeat to ``steady_tolerance``
+    (:meth:`tgear.periodic.Shooting.verify`) — the transient goes on from there
+    and the record is taken again; "auto": periodic where the forcing period is
+    the mesh period (no imbalance, no pitch errors:
+    :func:`tgear.periodic.periodic_steps`).
     Then ``record_revolutions`` are recorded. ``initial``: (U, V) to start from
     instead of the static state at rest (see :func:`continued_state`); the final
     state is returned in ``Trajectory.final_state``.
@@ -629,8 +633,7 @@ def run_dynamics(s: DynamicSetup, *, record_revolutions=None, max_transient_revo
     clearance = min(b.bearing.clearance for b in s.model.bearings)
     peaks = []  # (t, F_mesh) just after the resolved contact events of the record
     forces = _Forces(s)
-    integ = {_dt_key(s, s.dt): CondensedNewmark(s.M, s.C, s.K, s.nl_dofs, s.dt, tol=1e-7,
-                                                  scale=clearance, basis=forces.basis)}
+    integ = {_dt_key(s, s.dt): _integrator(s, s.dt, 1e-7, clearance, forces.basis)}
     if initial is None:
         U = s.U0.copy()
         V = np.zeros_like(U)
@@ -648,7 +651,10 @@ def run_dynamics(s: DynamicSetup, *, record_revolutions=None, max_transient_revo
     separation = {"first": float("nan"), "record_steps": 0}
     monitor = DivergenceMonitor(s.speed_rpm)
 
-    def advance(U, V, A, t, n, record=None, recorded=False, monitored=True):
+    def advance(U, V, A, t, n, record=None, recorded=False, shooting=False):
+        """n steps; a shooting's period map (``shooting``) is neither monitored
+        for divergence nor tracked for loss of mesh (its start may be an
+        extrapolated state)."""
         nonlocal steps
         for k in range(n):
             if cancel is not None and cancel.is_set():
@@ -656,14 +662,14 @@ def run_dynamics(s: DynamicSetup, *, record_revolutions=None, max_transient_revo
             # time from the step index: an accumulated t drifts off the event grid
             U, V, A, t = _step_with_events(s, integ, forces, U, V, A, steps, peaks)
             steps += 1
-            if forces.loss >= 1.0:  # every contact point of the zone open: loss of mesh
+            if forces.loss >= 1.0 and not shooting:  # every contact point open: loss of mesh
                 if np.isnan(separation["first"]):
                     separation["first"] = t
                 if recorded:
                     separation["record_steps"] += 1
             if record is not None:
                 record(k, U, V, t)
-        if monitored:
+        if not shooting:
             monitor.check(vibration_energy(s, U, V), t)
         return U, V, A, t
 
@@ -684,41 +690,60 @@ def run_dynamics(s: DynamicSetup, *, record_revolutions=None, max_transient_revo
 
     mode = steady_state or s.model.config.solver.steady_state
     n_period = periodic_steps(s, mode, max_rev)
-    periodic = None
-    if n_period and max_rev * per_rev > 1e-9:
+    shooting = None
+
+    def settle(U, V, A, t):
+        """The transient windows (one pinion revolution each, compared ``lag``
+        windows apart: run_schedule) until steady or the budget is spent."""
+        nonlocal transient
+        history = []
+        while transient < max_rev * per_rev - 1e-9:
+            buf, rec = make_recorder(per_rev)
+            U, V, A, t = advance(U, V, A, t, per_rev, rec)
+            transient += per_rev
+            history.append({"R": np.max(buf["fm"]) / static_force,
+                            "rms": np.sqrt(np.mean(np.sum(buf["fb"] ** 2, -1), 0))})
+            if progress is not None:
+                progress(transient / per_rev)
+            if (len(history) > lag and transient >= min_transient_revolutions * per_rev
+                    and steady_state_reached(history[-1 - lag], history[-1], tol)):
+                break
+        return U, V, A, t
+
+    def record(U, V, A, t):
+        buf, rec = make_recorder(n_rec)
+        peaks.clear()  # keep the events of the recorded steps only
+        separation["record_steps"] = 0
+        U, V, A, t = advance(U, V, A, t, n_rec, rec, recorded=True)
+        return U, V, A, t, buf
+
+    if n_period:
         def period_map(x):
             U, V = np.split(x, 2)
             A = _restart_acceleration(s, forces, U, V, restart_time(s, steps))
-            U, V, _, _ = advance(U, V, A, steps * s.dt, n_period, monitored=False)
+            U, V, _, _ = advance(U, V, A, steps * s.dt, n_period, shooting=True)
             return np.concatenate([U, V])
 
-        U, V, periodic = _shoot(s, period_map, n_period, U, V, max_rev * per_rev, tol)
+        U, V, shooting = _shoot(s, period_map, n_period, U, V, max_rev * per_rev, tol)
         transient = steps
         A = _restart_acceleration(s, forces, U, V, restart_time(s, steps))
+        t = steps * s.dt
         if progress is not None:
             progress(transient / per_rev)
-    # windows of one pinion revolution, compared ``lag`` windows apart (run_schedule)
-    history = []
-    while (periodic is None or not periodic.converged) and transient < max_rev * per_rev - 1e-9:
-        buf, rec = make_recorder(per_rev)
-        U, V, A, t = advance(U, V, A, t, per_rev, rec)
-        transient += per_rev
-        history.append({"R": np.max(buf["fm"]) / static_force,
-                        "rms": np.sqrt(np.mean(np.sum(buf["fb"] ** 2, -1), 0))})
-        if progress is not None:
-            progress(transient / per_rev)
-        if (len(history) > lag and transient >= min_transient_revolutions * per_rev
-                and steady_state_reached(history[-1 - lag], history[-1], tol)):
-            break
-    buf, rec = make_recorder(n_rec)
-    peaks.clear()  # keep the events of the recorded steps only
-    U, V, A, t = advance(U, V, A, t, n_rec, rec, recorded=True)
+    if shooting is None or not shooting.converged:
+        U, V, A, t = settle(U, V, A, t)
+    U, V, A, t, buf = record(U, V, A, t)
+    if shooting is not None and shooting.converged and n_rec % n_period == 0:
+        # the record integrated the shot state over whole periods: it must repeat
+        if not shooting.verify(np.concatenate([U, V]), tol):
+            U, V, A, t = settle(U, V, A, t)
+            U, V, A, t, buf = record(U, V, A, t)
     peak = max([float(np.max(buf["fm"]))] + [f for (_, f) in peaks]) if n_rec else 0.0
     return Trajectory(buf["t"], buf["fm"], buf["te"], buf["fb"], buf["pos"], buf["loss"],
                       buf["lines"], peak, transient / per_rev, steps,
                       sum(nm.evaluations for nm in integ.values()),
                       separation["first"], separation["record_steps"], (s.full(U), s.full(V)),
-                      periodic)
+                      None if shooting is None else shooting.result)
 
 
 def restart_offset(s: DynamicSetup, n: int) -> float:
@@ -740,15 +765,16 @@ def restart_time(s: DynamicSetup, n: int, dt=None):
 
 
 def _shoot(s: DynamicSetup, period_map, n_period, U, V, max_steps, steady_tolerance):
-    """(U, V, PeriodicResult): the periodic state by shooting from (U, V) over
-    periods of ``n_period`` steps (:func:`tgear.periodic.solve_periodic`); not
-    converged, the best state."""
+    """(U, V, Shooting): the periodic state by shooting from (U, V) over periods
+    of ``n_period`` steps (:func:`tgear.periodic.solve_periodic`); not converged,
+    the best state integrated (or the start when the first map failed)."""
     from .periodic import shooting_for, solve_periodic
     shooting = shooting_for(s, n_period, max_steps, steady_tolerance)
     res = solve_periodic(period_map, np.concatenate([U, V]), shooting,
                          recoverable=(SimulationError,))
-    U, V = np.split(res.state, 2)
-    return U, V, res
+    if res.state is not None:
+        U, V = np.split(res.state, 2)
+    return U, V, shooting
 
 
 def _linear_mesh_force(s, U):
@@ -758,6 +784,14 @@ def _linear_mesh_force(s, U):
     kbar = float(np.mean(st0.mesh_stiffness_curve))
     return st0.mesh_force + kbar * np.cos(pair.base_helix_angle) * (
         s.transmission_error(U) - s.transmission_error(s.U0))
+
+
+def _integrator(s: DynamicSetup, dt, tol, scale, basis) -> CondensedNewmark:
+    """The condensed Newmark integrator of a step length, its reference load the
+    constant loads (F(t) differs from them at the imbalance DOFs only)."""
+    nm = CondensedNewmark(s.M, s.C, s.K, s.nl_dofs, dt, tol=tol, scale=scale, basis=basis)
+    nm.set_reference_load(s.F_const)
+    return nm
 
 
 def _dt_key(s, dt):
@@ -816,8 +850,7 @@ def _step(s: DynamicSetup, integ, forces, U, V, A, t, dt=None, t_shift=0.0, leve
         base = integ[_dt_key(s, s.dt)]
         # the Newton bound shrinks with the step, so that the velocity error
         # γ/(βh) δ it leaves stays that of a full step (sub-steps, halvings)
-        integ[key] = CondensedNewmark(s.M, s.C, s.K, s.nl_dofs, dt, tol=base.tol * min(1.0, key),
-                                      scale=base.scale, basis=base.U)
+        integ[key] = _integrator(s, dt, base.tol * min(1.0, key), base.scale, base.U)
     nm = integ[key]
     t_new = t + dt
     F = s.external_force(t_new)

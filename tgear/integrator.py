@@ -121,6 +121,7 @@ class CondensedNewmark:
         self._last = None  # the last step's _Linearisation (first iterate of the next)
         self.evaluations = 0   # force evaluations of the Newton iterations so far
         self.U = None if basis is None else np.asarray(basis, float)
+        self._F_ref = None
         self._factor(self.dt)
 
     def _factor(self, dt):
@@ -133,6 +134,14 @@ class CondensedNewmark:
             # than the two triangular solves at n ≈ 400)
             Ainv = sla.inv(A, check_finite=False)
             self.solve = lambda b: Ainv @ b
+            # x_lin = A⁻¹(F + M c0 x̃ + C (c1 x̃ − ṽ)) = P x̃ + Q ṽ + A⁻¹F with
+            # P = A⁻¹(c0 M + c1 C), Q = −A⁻¹C: two n × n products a step instead of
+            # three (M, C, A⁻¹); A⁻¹F from the reference load's A⁻¹F_ref plus the
+            # columns where F differs from it (set_reference_load)
+            self._Ainv = Ainv
+            self._P = Ainv @ (self.c0 * self.M + self.c1 * self.C)
+            self._Q = -(Ainv @ self.C)
+            self._AF_ref = None if self._F_ref is None else Ainv @ self._F_ref
         else:
             self.solve = spla.splu(sp.csc_matrix(A)).solve
         P = np.zeros((self.n, len(self.nl)))
@@ -144,6 +153,28 @@ class CondensedNewmark:
             self.G = self.U.T @ self.YU
         # the Newton system's matrix is I + YJ (s × s), or I_r + GD with a basis
         self._eye = np.eye(len(self.nl) if self.U is None else self.U.shape[1])
+
+    def set_reference_load(self, F_ref):
+        """Declare the load that most of F(t) is (the constant loads; the imbalance
+        then changes a few DOFs): the dense step computes A⁻¹F as A⁻¹F_ref plus
+        the columns of A⁻¹ where F differs from F_ref. Results equal the plain
+        product to rounding."""
+        self._F_ref = np.array(F_ref, float)
+        if self.dense:
+            self._AF_ref = self._Ainv @ self._F_ref
+
+    def _x_lin(self, F_new, xt, vt):
+        """x_lin = A⁻¹(F + M c0 x̃ + C (c1 x̃ − ṽ)), the step's linear solution."""
+        if not self.dense:
+            return self.solve(F_new + self.M @ (self.c0 * xt) + self.C @ (self.c1 * xt - vt))
+        x = self._P @ xt + self._Q @ vt
+        if self._AF_ref is None:
+            return x + self._Ainv @ F_new
+        d = F_new - self._F_ref
+        nz = np.flatnonzero(d)
+        if len(nz) > 16:
+            return x + self._Ainv @ F_new
+        return x + self._AF_ref + self._Ainv[:, nz] @ d[nz]
 
     def initial_acceleration(self, x0, v0, F0, f_nl):
         """a_0 from the equation of motion at t = 0 (M must be invertible)."""
@@ -163,8 +194,7 @@ class CondensedNewmark:
         dt, b, g = self.dt, self.beta, self.gamma
         xt = x + dt * v + (0.5 - b) * dt * dt * a
         vt = v + (1.0 - g) * dt * a
-        rhs = F_new + self.M @ (self.c0 * xt) + self.C @ (self.c1 * xt - vt)
-        x_lin = self.solve(rhs)
+        x_lin = self._x_lin(F_new, xt, vt)
         if f_S is None or not len(self.nl):
             xn = x_lin
             it, res = 0, 0.0

@@ -26,7 +26,7 @@ acceleration for fixed-point iterations", SIAM J. Numer. Anal. 49 (2011)
 1715–1735, Algorithm AA).
 
 The norm is the energy scaling ‖x‖² = Σ K_ii U_i² + M_ii V_i² (every
-coordinate in √J); converged when ‖P(x) − x‖ ≤ tol ‖x − x_s‖ (x_s the static
+coordinate in √J); converged when ‖P(x) − x‖ ≤ tol ‖P(x) − x_s‖ (x_s the static
 state): the periodic orbit's state repeats to ``tol`` of its vibration.
 """
 
@@ -47,20 +47,27 @@ ANDERSON_MEMORY = 6
 MAX_PERIODS = 40
 #: The shooting's tolerance as a fraction of the steady tolerance on R and RMS.
 TOLERANCE_FRACTION = 0.1
+#: The vibration a residual is measured against is at least this fraction of the
+#: static state's norm (a constant forcing: nothing vibrates).
+VIBRATION_FLOOR = 1e-9
 #: Rigid-body modes: |ω²| below this fraction of max K_ii / M_ii (rounding level).
 RIGID_REL = 1e-9
 
 
-def forcing_period_meshes(model, imbalance: bool = True) -> int:
-    """The forcing period in mesh periods: 1 (the mesh alone), times Z1 with a
-    pinion imbalance and Z2 with a gear imbalance (their least common
-    multiple: Z1 Z2 / gcd for both, the hunting period)."""
+def forcing_period_meshes(model, imbalance: bool = True, mesh: bool = True) -> int:
+    """The forcing period in mesh periods: 1 (the mesh: its stiffness and
+    modifications repeat every base pitch), times Z1 when a pinion tooth differs
+    from the others (its pitch error) or the pinion carries an imbalance, Z2 for
+    the gear's; both give their least common multiple Z1 Z2 / gcd (the hunting
+    period). ``mesh``: False for a constant (linear) mesh, whose pitch errors do
+    not act."""
     op, pair = model.config.operating, model.gear_pair
     n = 1
-    if imbalance:
-        for e, z in ((op.imbalance_pinion, pair.z1), (op.imbalance_gear, pair.z2)):
-            if e > 0.0:
-                n = n * z // gcd(n, z)
+    errors = (model.mesh.e1, model.mesh.e2) if mesh else (np.zeros(1), np.zeros(1))
+    for e, err, z in ((op.imbalance_pinion, errors[0], pair.z1),
+                      (op.imbalance_gear, errors[1], pair.z2)):
+        if (imbalance and e > 0.0) or np.ptp(err) > 0.0:
+            n = n * z // gcd(n, z)
     return int(n)
 
 
@@ -69,31 +76,48 @@ STEADY_STATE_MODES = ("auto", "periodic", "transient")
 
 def periodic_steps(s, mode: str, max_transient_revolutions: float):
     """Time steps of one forcing period when the steady state is to be found by
-    shooting, else None. ``mode``: "transient" (never), "periodic" (always;
-    an error when the period exceeds ``max_transient_revolutions``), "auto"
-    (when the period is shorter than a pinion revolution, i.e. the mesh period
-    without imbalance: over a revolution the shooting needs as many periods as
-    the transient needs windows, 3 at 2000–6000 rpm, `tgear bench --only steady`;
-    a gear imbalance makes the period Z2 mesh periods, with a pinion imbalance the
-    hunting period Z1 Z2 / gcd(Z1, Z2))."""
+    shooting, else None. ``mode``: "transient" (never), "periodic" (always; an
+    error when the period exceeds ``max_transient_revolutions``), "auto" (where
+    the period is shorter than a pinion revolution and within the budget, i.e.
+    the mesh period: no imbalance, no pitch errors; over a revolution the
+    shooting needs as many periods as the transient needs windows, 3 at
+    2000–6000 rpm, ``tgear bench --only steady``). Nothing to shoot (None) when
+    no transient is asked for, or the forcing is constant (a linear mesh and no
+    imbalance: the static state is the answer)."""
     if mode not in STEADY_STATE_MODES:
         raise ValueError(f"solver.steady_state = {mode!r}: allowed {', '.join(STEADY_STATE_MODES)}")
     if mode == "transient" or not max_transient_revolutions > 0:
         return None        # no transient asked for: nothing to shoot either
-    z1 = s.model.gear_pair.z1
-    meshes = forcing_period_meshes(s.model, s.imbalance)
-    revs = meshes / z1
-    if mode == "auto" and revs >= 1.0:
+    nonlinear_mesh = s.mesh_model == "nonlinear"
+    if not nonlinear_mesh and not (s.imbalance and s.unbalance.rows):
         return None
+    pair = s.model.gear_pair
+    meshes = forcing_period_meshes(s.model, s.imbalance, nonlinear_mesh)
+    revs = meshes / pair.z1
+    if mode == "auto":
+        return meshes * s.steps_per_mesh if revs < 1.0 and revs <= max_transient_revolutions else None
     if revs > max_transient_revolutions:
         raise ValueError(
             f"solver.steady_state = 'periodic': the forcing repeats every {meshes} mesh periods "
-            f"({revs:g} pinion revolutions: the gear imbalance turns with the gear, Z2 = "
-            f"{s.model.gear_pair.z2} mesh periods, and with a pinion imbalance the period is "
-            f"the hunting period Z1 Z2 / gcd(Z1, Z2)), more than "
-            f"solver.max_transient_revolutions = {max_transient_revolutions:g}; use 'auto' or "
-            "'transient', or remove the gear imbalance (operating.imbalance_gear_mm = 0)")
+            f"({revs:g} pinion revolutions: {_period_reason(s, nonlinear_mesh)}), more than "
+            f"solver.max_transient_revolutions = {max_transient_revolutions:g}; raise it, use "
+            "'auto' or 'transient', or remove an imbalance (operating.imbalance_*_mm = 0)")
     return meshes * s.steps_per_mesh
+
+
+def _period_reason(s, nonlinear_mesh) -> str:
+    """Which parts of the model set the forcing period (for messages)."""
+    op, pair, mesh = s.model.config.operating, s.model.gear_pair, s.model.mesh
+    parts = []
+    for who, e, err, z in (("pinion", op.imbalance_pinion, mesh.e1, pair.z1),
+                           ("gear", op.imbalance_gear, mesh.e2, pair.z2)):
+        why = [w for w, on in (("imbalance", s.imbalance and e > 0.0),
+                               ("pitch errors", nonlinear_mesh and np.ptp(err) > 0.0)) if on]
+        if why:
+            parts.append(f"the {who} ({' and '.join(why)}) turns once in {z} mesh periods")
+    if len(parts) == 2:
+        parts.append("together the hunting period Z1 Z2 / gcd(Z1, Z2)")
+    return "; ".join(parts) or "the mesh period"
 
 
 def newmark_step_matrix(M, C, K, h, beta=0.25, gamma=0.5) -> np.ndarray:
@@ -186,7 +210,6 @@ class LinearShooting:
         A = np.block([[np.eye(2 * n) - phi, L], [E.T, np.zeros((nr, nr))]])
         self._lu = sla.lu_factor(A, check_finite=False)
         self.weight = np.sqrt(np.concatenate([np.abs(np.diag(K)), np.diag(M)]))
-        self.spectral_radius = float(np.max(np.abs(np.linalg.eigvals(phi))))
 
     @classmethod
     def from_setup(cls, s, n_steps) -> "LinearShooting":
@@ -240,6 +263,7 @@ class PeriodicResult:
     residuals: list         # ‖P(x) − x‖ / ‖P(x) − x_s‖ of each period map (inf: it failed)
     periods: int            # period maps integrated
     message: str = ""
+    record_drift: float = float("nan")   # ‖x(record end) − x*‖ / ‖x* − x_s‖ (Shooting.verify)
 
 
 class Shooting:
@@ -264,6 +288,7 @@ class Shooting:
         self._hx, self._hf = [], []
         self.converged = False
         self.failure = ""
+        self.record_drift = float("nan")
 
     def next(self, x, px):
         """Given P(x) of the iterate x (None: the map failed): the next iterate, or
@@ -272,7 +297,7 @@ class Shooting:
         if px is None:
             rel = np.inf
         else:
-            rel = lin.norm(px - x) / max(lin.norm(px - self.x_static), 1e-300)
+            rel = lin.norm(px - x) / self._scale(px)
         self.residuals.append(rel)
         if rel <= self.tol:
             self.best, self.converged = (rel, x, px, None), True
@@ -292,16 +317,42 @@ class Shooting:
             nxt = anderson_step(x, lin.chord(px - x), self._hx, self._hf, self.memory, lin.weight)
         return nxt if len(self.residuals) < self.max_periods else None
 
+    def _scale(self, px) -> float:
+        """The vibration ‖P(x) − x_s‖, floored at VIBRATION_FLOOR ‖x_s‖ (a response
+        that barely moves converges on its rounding)."""
+        lin = self.linear
+        return max(lin.norm(px - self.x_static), VIBRATION_FLOOR * lin.norm(self.x_static), 1e-300)
+
+    def verify(self, x_end, tolerance) -> bool:
+        """After a record of whole periods from the converged state x*: its end
+        state x_end must repeat x* to ``tolerance`` of the vibration (the steady
+        tolerance, 10× the shooting's). A drift beyond it means the shot orbit is
+        not the stable steady state (or not converged enough): the result is
+        marked not converged, with the drift, and the caller goes on with a
+        transient. Returns True when it repeats."""
+        x_star = self.best[2]
+        self.record_drift = self.linear.norm(x_end - x_star) / self._scale(x_star)
+        if self.record_drift <= tolerance:
+            return True
+        self.converged = False
+        self.failure = (f"the record from the shot state drifted by {self.record_drift:.2e} of "
+                        f"the vibration (> {tolerance:g}): not a stable periodic state")
+        return False
+
     @property
     def result(self) -> PeriodicResult:
         k = len(self.residuals)
+        drift = self.record_drift
         if self.converged:
-            return PeriodicResult(self.best[2], True, self.residuals, k)
+            return PeriodicResult(self.best[2], True, self.residuals, k, record_drift=drift)
         state = None if self.best is None else self.best[2]
         best = np.inf if self.best is None else self.best[0]
+        head = (f"converged in {k} periods, then rejected" if self.best is not None
+                and best <= self.tol else
+                f"not periodic to {self.tol:g} after {k} periods (best {best:.2e})")
         return PeriodicResult(state, False, self.residuals, k,
-                              f"not periodic to {self.tol:g} after {k} periods (best {best:.2e})"
-                              + (f"; {self.failure}" if self.failure else ""))
+                              head + (f"; {self.failure}" if self.failure else ""),
+                              record_drift=drift)
 
 
 def solve_periodic(period_map, x0, shooting: Shooting, recoverable=(RuntimeError,)) -> PeriodicResult:

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["N_GAUSS", "force_many", "force_packed", "aligned_force", "force_tilted_many",
+__all__ = ["N_GAUSS", "force_many", "force_packed", "prepare_force_packed", "aligned_force", "force_tilted_many",
            "tilted_rules", "lagrange_integration_matrix"]
 
 #: Gauss–Legendre points on the film zone (the kernel uses the same number).
@@ -154,6 +154,12 @@ def lagrange_integration_matrix(nodes):
         lag = (bw / d) / np.sum(bw / d, axis=1, keepdims=True)
         S[j] = (sj + 1) / 2 * gw @ lag
     return S
+
+
+def prepare_force_packed(work):
+    """Twin of ``tgear.kernels.bearing.prepare_force_packed``: a callable doing
+    :func:`force_packed` on ``work``."""
+    return lambda: force_packed(work)
 
 
 def tilted_rules(n_theta, n_z):
