@@ -27,6 +27,8 @@ in which the integrand G cos θ / h³ dθ is a trigonometric polynomial of degre
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 __all__ = ["N_GAUSS", "force_many", "force_packed", "prepare_force_packed", "aligned_force", "force_tilted_many",
@@ -56,6 +58,15 @@ def _gamma_of_phi(cphi, sphi, eps):
     return np.arctan2(np.sqrt((1 - eps) * (1 + eps)) * sphi, cphi - eps)
 
 
+@functools.lru_cache(maxsize=None)
+def gauss_legendre(n: int) -> tuple:
+    """Gauss–Legendre nodes and weights on [−1, 1] (read-only, cached: NumPy's
+    ``leggauss`` costs ~0.5 ms a call, a third of a static bearing evaluation)."""
+    s, w = np.polynomial.legendre.leggauss(int(n))
+    s.flags.writeable = w.flags.writeable = False
+    return s, w
+
+
 def _zone_start(A, B):
     """(cos, sin) of the zone start θ_a = π − ψ, ψ = atan2(B, A); θ_a = π if A = B = 0."""
     r = np.hypot(A, B)
@@ -68,7 +79,7 @@ def _half_turn_nodes(ca, sa, cm, sm, eps, n):
 
     Returns cos θ, sin θ, 1/(1 + ε cos γ) and the weight w·dφ/dγ (dθ = dφ).
     """
-    s, w = np.polynomial.legendre.leggauss(n)
+    s, w = gauss_legendre(n)
     cphi_a, sphi_a = ca * cm + sa * sm, sa * cm - ca * sm  # φ_a = θ_a − θ_m
     g_a = _gamma_of_phi(cphi_a, sphi_a, eps)
     g_b = _gamma_of_phi(-cphi_a, -sphi_a, eps)  # φ_b = φ_a + π
@@ -146,7 +157,7 @@ def lagrange_integration_matrix(nodes):
     diff = nodes[:, None] - nodes[None, :]
     np.fill_diagonal(diff, 1.0)
     bw = 1.0 / np.prod(diff, axis=1)  # barycentric weights
-    g, gw = np.polynomial.legendre.leggauss(n)
+    g, gw = gauss_legendre(n)
     S = np.empty((n, n))
     for j, sj in enumerate(nodes):
         t = -1 + (sj + 1) * (g + 1) / 2
@@ -164,8 +175,8 @@ def prepare_force_packed(work):
 
 def tilted_rules(n_theta, n_z):
     """Unit rules: (θ nodes s, weights w) on [−1, 1] (n_theta) and (z nodes, weights, S)."""
-    s, w = np.polynomial.legendre.leggauss(n_theta)
-    zs, zw = np.polynomial.legendre.leggauss(n_z)
+    s, w = gauss_legendre(n_theta)
+    zs, zw = gauss_legendre(n_z)
     return s, w, zs, zw, lagrange_integration_matrix(zs)
 
 
