@@ -121,6 +121,8 @@ PARAMETERS = (
     Param("viscosity", "bearings", "oil viscosity (Pa·s)", ("bearing.viscosity_Pa_s",)),
     Param("steps_per_mesh", "solver", "steps per mesh period", ("solver.steps_per_mesh",), "int"),
     Param("damping", "solver", "modal damping ratio ζ", ("solver.damping_ratio",)),
+    Param("steady_state", "solver", "steady state", ("solver.steady_state",), "choice",
+          ("auto", "periodic", "transient")),
     Param("transient", "solver", "max transient (rev)", ("solver.max_transient_revolutions",)),
     Param("record", "solver", "recorded (rev)", ("solver.record_revolutions",)),
 )
@@ -131,7 +133,7 @@ _SHORT = {"speed_min": "from", "speed_max": "to", "n_speeds": "n", "speed": "N",
           "relief_length_pinion": "L_relief1", "relief_length_gear": "L_relief2",
           "crowning": "crown", "stiffness_model": "k", "clearance_pinion": "C1",
           "clearance_gear": "C2", "viscosity": "μ", "steps_per_mesh": "steps", "damping": "ζ",
-          "transient": "transient", "record": "record"}
+          "steady_state": "steady", "transient": "transient", "record": "record"}
 
 
 def _expand_keys(config: Config, keys) -> list[str]:
