@@ -16,7 +16,11 @@ from . import __version__
 from .config import ConfigError, load_config, parse_override
 
 EXIT_BAD_INPUT = 2
-DEMO_BATCH = 8          # speeds per lock-step batch of `tgear demo`
+# speeds per lock-step batch of `tgear demo`: 1, one at a time per worker. Since the
+# Taichi launches are prepared (session 4) the one-speed driver beats the full-size
+# batch, whose per-speed matrices stream from memory: the demo took 220 s unbatched
+# against 290 s with 8 (README); batches pay off with the reduced structure.
+DEMO_BATCH = 1
 EXIT_NUMERICAL = 1
 
 
@@ -333,7 +337,7 @@ def build_parser() -> argparse.ArgumentParser:
         sp.add_argument("--batch", type=int, default=None, metavar="B",
                         help="integrate B speeds at a time in lock step (one kernel launch "
                              "per step for all of them); 0 or 1: one at a time"
-                             + (f" (default {DEMO_BATCH}, 1 with --continuation)"
+                             + (f" (default {DEMO_BATCH}; 1 with --continuation)"
                                 if name == "demo" else ""))
         sp.add_argument("--format", default="png", help="figure formats, e.g. png,svg")
         sp.add_argument("--workers", type=int, default=2 if name == "demo" else 1,
