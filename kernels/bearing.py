@@ -276,6 +276,7 @@ def prepare_force_packed(work):
         else:
             force_packed(work)
         return work
+    call.prepared = launch.__name__ == "prepared"
     return call
 
 

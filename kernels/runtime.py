@@ -124,8 +124,9 @@ def ensure_taichi(num_threads: int | None = None):
 
 
 def plain_launches() -> bool:
-    """``TGEAR_PLAIN_LAUNCH=1`` (or debug mode): every kernel call goes through
-    Taichi's ordinary call path instead of :func:`prepared_launch`."""
+    """``TGEAR_PLAIN_LAUNCH=1`` (or debug mode): kernel launches prepared from now
+    on go through Taichi's ordinary call path instead (:func:`prepared_launch`;
+    read when a launch is prepared, i.e. at a workspace's first launch)."""
     flag = os.environ.get("TGEAR_PLAIN_LAUNCH", "").strip().lower()
     return debug_enabled() or flag not in ("", "0", "false", "off")
 
@@ -133,7 +134,8 @@ def plain_launches() -> bool:
 def prepared_launch(kernel, *args, ordinary=None):
     """A zero-argument callable that launches the Taichi kernel ``kernel(*args)``
     (``ordinary``: the callable of the ordinary path, default ``kernel``, e.g. a
-    wrapper with debug checks).
+    wrapper with debug checks); its ``__name__`` says which path it takes
+    ("prepared" or "plain").
 
     Taichi's ordinary call re-inspects and re-packs every argument at every
     launch: ~40 µs of Python for a one-array kernel on these machines, where the
@@ -144,9 +146,11 @@ def prepared_launch(kernel, *args, ordinary=None):
     as Taichi's ``Kernel.launch_kernel`` sets them, taichi 1.7) and each call is
     the compiled kernel's launch alone. The arrays must stay allocated and
     C-contiguous (they are kept referenced here); writes into them are seen by
-    the next launch. Falls back to the ordinary call when the Taichi internals
-    differ or :func:`plain_launches` says so; tests/test_runtime.py checks both
-    paths give identical results."""
+    the next launch. Only plain arguments are prepared — f64 ndarrays of the
+    declared ndim, integer and real scalars of the declared kind, templates —
+    anything else, other Taichi internals, or :func:`plain_launches` give the
+    ordinary call; tests/test_runtime.py checks both paths give identical
+    results."""
     import numpy as np
 
     def plain():
@@ -157,27 +161,33 @@ def prepared_launch(kernel, *args, ordinary=None):
     try:
         ti = ensure_taichi()
         from taichi.lang import impl
+        from taichi.types import ndarray_type, primitive_types
         primal = kernel._primal
+        if len(args) != len(primal.arguments) or primal.return_type is not None \
+                or getattr(primal, "has_print", False):
+            return plain
         t_kernel = primal.compiled_kernels[primal.ensure_compiled(*args)]
         ctx = t_kernel.make_launch_context()
         slot = 0
         for spec, value in zip(primal.arguments, args):
-            if isinstance(spec.annotation, ti.template):
+            ann = spec.annotation
+            if isinstance(ann, ti.template):
                 continue
-            if isinstance(value, np.ndarray):
-                if not (value.flags.c_contiguous and value.dtype == np.float64):
+            if isinstance(ann, ndarray_type.NdarrayType):
+                if not (isinstance(value, np.ndarray) and value.dtype == np.float64
+                        and value.flags.c_contiguous and ann.dtype in (None, ti.f64)
+                        and ann.ndim in (None, value.ndim)):
                     return plain
                 ctx.set_arg_external_array_with_shape((slot,), int(value.ctypes.data),
                                                       value.nbytes, value.shape, 0)
-            elif isinstance(value, (bool, int, np.integer)):
+            elif id(ann) in primitive_types.integer_type_ids and isinstance(value, (int, np.integer)):
                 ctx.set_arg_int((slot,), int(value))
-            elif isinstance(value, (float, np.floating)):
+            elif id(ann) in primitive_types.real_type_ids and isinstance(
+                    value, (int, float, np.integer, np.floating)):
                 ctx.set_arg_float((slot,), float(value))
             else:
                 return plain
             slot += 1
-        if primal.return_type is not None or getattr(primal, "has_print", False):
-            return plain
         prog = impl.get_runtime().prog
         compiled = prog.compile_kernel(prog.config(), prog.get_device_caps(), t_kernel)
         launch = prog.launch_kernel

@@ -268,15 +268,19 @@ def test_batch_with_nothing_to_integrate(spur):
     assert f == {} and trajs[0].steps == one.steps == 0 and len(trajs[0].time) == 0
 
 
-def test_demo_batch_default_and_continuation():
-    """The demo's default batch (DEMO_BATCH: 1, one speed at a time since the
-    launches are prepared), an explicit --batch, and --continuation without one."""
-    from tgear.cli import DEMO_BATCH, _sweep_options, build_parser
+def test_demo_batch_default_and_continuation(monkeypatch):
+    """The demo runs one speed at a time by default (since the launches are
+    prepared the full-size batch is slower); an explicit --batch is kept; a
+    batching default never reaches a --continuation demo."""
     import tgear
+    import tgear.cli as cli
+    from tgear.cli import _sweep_options, build_parser
     cfg = tgear.load_config("paper_spur")
     p = build_parser()
-    assert _sweep_options(p.parse_args(["demo"]), cfg)[1].get("batch", 1) == DEMO_BATCH
+    assert "batch" not in _sweep_options(p.parse_args(["demo"]), cfg)[1]
     assert _sweep_options(p.parse_args(["demo", "--batch", "8"]), cfg)[1]["batch"] == 8
+    monkeypatch.setattr(cli, "DEMO_BATCH", 8)
+    assert _sweep_options(p.parse_args(["demo"]), cfg)[1]["batch"] == 8
     opts = _sweep_options(p.parse_args(["demo", "--continuation"]), cfg)[1]
     assert opts.get("continuation") and "batch" not in opts
     assert "batch" not in _sweep_options(p.parse_args(["sweep"]), cfg)[1]

@@ -264,3 +264,36 @@ def test_woodbury_newton_on_a_low_rank_tangent_equals_direct_solve(with_velocity
     assert np.abs(ref[nl[0]] - ref[nl[1]]) > 1e-6   # the contact is exercised
     # the same Newton (a wrong basis, e.g. (1, 1)/√2, needs ~2.7× the evaluations)
     assert evals["woodbury"] <= 1.02 * evals["dense"]
+
+
+@pytest.mark.parametrize("n_changed", [0, 2, 20])
+def test_step_products_equal_the_plain_formula(n_changed):
+    """The dense step's x_lin = P x̃ + Q ṽ + A⁻¹F (P = A⁻¹(c0 M + c1 C), Q = −A⁻¹C,
+    A⁻¹F from the reference load plus the changed columns, or the whole product
+    beyond 16) against A⁻¹(F + M c0 x̃ + C(c1 x̃ − ṽ)) solved afresh: 1e-13, with
+    and without a reference load, and after refactorising for another step."""
+    rng = np.random.default_rng(11)
+    n = 40
+    Msq = rng.normal(size=(n, n))
+    M = Msq @ Msq.T + n * np.eye(n)
+    Ksq = rng.normal(size=(n, n))
+    K = 1e6 * (Ksq @ Ksq.T + n * np.eye(n))
+    C = 1e-4 * K + 5.0 * M
+    F_ref = rng.normal(size=n) * 100.0
+    F = F_ref.copy()
+    F[rng.choice(n, n_changed, replace=False)] += rng.normal(size=n_changed) * 10.0
+    xt, vt = rng.normal(size=n) * 1e-5, rng.normal(size=n) * 1e-3
+    for dt in (1e-5, 3.7e-6):
+        nm = CondensedNewmark(M, C, K, np.arange(3), dt)
+        assert nm.dense
+        plain = np.linalg.solve(nm.c0 * M + nm.c1 * C + K,
+                                F + M @ (nm.c0 * xt) + C @ (nm.c1 * xt - vt))
+        scale = np.abs(plain).max()
+        assert np.allclose(nm._x_lin(F, xt, vt), plain, rtol=0, atol=1e-13 * scale)
+        nm.set_reference_load(F_ref)
+        assert np.allclose(nm._x_lin(F, xt, vt), plain, rtol=0, atol=1e-13 * scale)
+        nm._factor(dt * 1.5)              # another step length: A⁻¹F_ref follows
+        plain = np.linalg.solve(nm.c0 * M + nm.c1 * C + K,
+                                F + M @ (nm.c0 * xt) + C @ (nm.c1 * xt - vt))
+        assert np.allclose(nm._x_lin(F, xt, vt), plain, rtol=0,
+                           atol=1e-13 * np.abs(plain).max())

@@ -86,7 +86,7 @@ def test_prepared_launch_equals_the_ordinary_call():
         bb.work[..., 9:] = 0.0
         kb.force_packed(bb.work)
         assert np.array_equal(fast, bb.work)
-    assert ws._launch.__name__ == "prepared" and bb._launch is not None
+    assert ws._launch.__name__ == "prepared" and bb._launch.prepared
 
 
 def test_prepared_launch_falls_back_to_the_ordinary_call(monkeypatch):
@@ -107,6 +107,9 @@ def test_prepared_launch_falls_back_to_the_ordinary_call(monkeypatch):
     strided = np.zeros(2 * len(ws.work))[::2]
     assert prepared_launch(kern, strided, 1, 0, serial).__name__ == "plain"
     assert prepared_launch(kern, ws.work, "1", 0, serial).__name__ == "plain"
+    assert prepared_launch(kern, ws.work, 1.5, 0, serial).__name__ == "plain"   # i32 argument
+    assert prepared_launch(kern, ws.work, 1, 0).__name__ == "plain"             # one missing
+    assert prepared_launch(kern, ws.work.astype(np.float32), 1, 0, serial).__name__ == "plain"
     bb = BearingBatch([b.bearing for b in model.bearings], 1)
     bb.work[..., 4] = 520.0
     bb.work[0, 0, 0] = np.nan

@@ -375,14 +375,11 @@ def _layer(key) -> str:
 
 def _step_budget(setup, repeats) -> dict:
     """The parts of one step timed one by one at the static state (µs per call)."""
-    from .dynamics import _Forces
-    from .integrator import CondensedNewmark
-    from .static import transmission_error
+    from .dynamics import _Forces, _integrator
     s = setup
     clearance = min(b.bearing.clearance for b in s.model.bearings)
     forces = _Forces(s)
-    nm = CondensedNewmark(s.M, s.C, s.K, s.nl_dofs, s.dt, tol=1e-7, scale=clearance,
-                          basis=forces.basis)
+    nm = _integrator(s, s.dt, 1e-7, clearance, forces.basis)
     U = s.U0.copy()
     xs, vs = U[s.nl_dofs], np.zeros(len(s.nl_dofs))
     n_m = len(s.mesh_pos)
@@ -396,8 +393,8 @@ def _step_budget(setup, repeats) -> dict:
         "newton_dense_solve": _timeit(lambda: nm._newton_solve(nm._factorise(jx, jv), f),
                                       repeats),
         "newton_residual": _timeit(lambda: xs - xs + nm.Y @ f, repeats),
-        "linear_solve_and_matvecs": _timeit(
-            lambda: nm.solve(rhs + nm.M @ (nm.c0 * rhs) + nm.C @ (nm.c1 * rhs - rhs)), repeats),
+        "linear_solve_and_matvecs": _timeit(lambda: nm._x_lin(s.external_force(1e-4), rhs, rhs),
+                                            repeats),
         "condensed_update": _timeit(lambda: rhs - nm.Z @ f, repeats),
         "record": _timeit(lambda: s.transmission_error(U), repeats),
         "external_force": _timeit(lambda: s.external_force(1e-4), repeats),
