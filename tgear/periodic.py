@@ -1,8 +1,9 @@
 """Periodic steady state by shooting: P(x) = x over one forcing period.
 
-Under forcing of period T (the mesh period, times the pinion's or the gear's
-revolution when it carries an imbalance) a stable response settles to a
-T-periodic state. Its state at t = 0, x* = (U*, V*), is a fixed point of the
+Under forcing of period T (the mesh period; the pinion's or the gear's
+revolution when it carries an imbalance or pitch errors; the hunting period with
+both: :func:`forcing_period_meshes`) a stable response settles to a T-periodic
+state. Its state at t = 0, x* = (U*, V*), is a fixed point of the
 period map P: the state after integrating one period T = N Δt from x with the
 time integration of :mod:`tgear.dynamics` (Newmark, Newton, contact events).
 A transient reaches x* as fast as its slowest mode decays, which under 3 %
@@ -27,7 +28,10 @@ acceleration for fixed-point iterations", SIAM J. Numer. Anal. 49 (2011)
 
 The norm is the energy scaling ‖x‖² = Σ K_ii U_i² + M_ii V_i² (every
 coordinate in √J); converged when ‖P(x) − x‖ ≤ tol ‖P(x) − x_s‖ (x_s the static
-state): the periodic orbit's state repeats to ``tol`` of its vibration.
+state): the periodic orbit's state repeats to ``tol`` of its vibration. Like
+Newton, shooting can converge onto an unstable periodic orbit: the caller
+integrates a record of whole periods from x* and checks that it repeats
+(:meth:`Shooting.verify`).
 """
 
 from __future__ import annotations
@@ -39,7 +43,7 @@ import numpy as np
 
 __all__ = ["forcing_period_meshes", "newmark_step_matrix", "linear_tangent", "linear_monodromy",
            "rigid_modes", "LinearShooting", "PeriodicResult", "Shooting",
-           "solve_periodic", "anderson_step", "periodic_steps"]
+           "solve_periodic", "anderson_step", "periodic_steps", "shooting_for"]
 
 #: Anderson memory (previous iterates kept in the least-squares mixing).
 ANDERSON_MEMORY = 6
