@@ -54,8 +54,11 @@ TOLERANCE_FRACTION = 0.1
 #: The vibration a residual is measured against is at least this fraction of the
 #: static state's norm (a constant forcing: nothing vibrates).
 VIBRATION_FLOOR = 1e-9
-#: Rigid-body modes: |ω²| below this fraction of max K_ii / M_ii (rounding level).
-RIGID_REL = 1e-9
+#: Rigid-body modes: |ω²| below this fraction of max K_ii / M_ii. Rounding puts a
+#: free rotation at ~1e-16 of it (paper spur: ω² = −4e-5 against 3e11); 1e-12 keeps
+#: four orders from that and counts no mode above 0.1 Hz there as rigid (bordering
+#: a physical mode out would hide it from the chord step and the norm).
+RIGID_REL = 1e-12
 
 
 def forcing_period_meshes(model, imbalance: bool = True, mesh: bool = True) -> int:
