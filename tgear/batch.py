@@ -291,9 +291,8 @@ class _Lockstep:
         self.U = np.array([s.U0 for s in setups]) if initial is None else \
             np.array([u for u, _ in initial])
         self.V = np.zeros((B, n)) if initial is None else np.array([v for _, v in initial])
-        # M⁻¹ for the accelerations from the equation of motion (the setup's when
-        # it has contact events)
-        self.Minv = [s.Minv if s.Minv is not None else np.linalg.inv(s.M) for s in setups]
+        # M⁻¹ for the accelerations from the equation of motion
+        self.Minv = [s.inverse_mass() for s in setups]
         self._lin = {}          # step length (in Δt) -> _LinStore
         self.prev_key = np.full(B, np.nan)   # the step length (in Δt) of each speed's last step
         idx = np.arange(B)
@@ -593,8 +592,8 @@ def run_batch(setups, *, record_revolutions=None, max_transient_revolutions=None
     (Newton, bearing state) and the one-speed driver should run it; False for a
     diverging response (the message says where).
     """
-    from .periodic import periodic_steps, shooting_for
-    from .signals import steady_state_reached
+    from .periodic import shooting_for
+    from .signals import rms, steady_state_reached
     if not setups:
         return {}, {}
     if len({batch_key(s) for s in setups}) != 1:
@@ -604,8 +603,8 @@ def run_batch(setups, *, record_revolutions=None, max_transient_revolutions=None
     if why:
         raise ValueError(f"run_batch: {why}")
     s0 = setups[0]
-    per_rev, n_rec, max_rev, tol, lag = run_schedule(s0, record_revolutions,
-                                                     max_transient_revolutions, steady_tolerance)
+    per_rev, n_rec, max_rev, tol, lag, n_period = run_schedule(
+        s0, record_revolutions, max_transient_revolutions, steady_tolerance, steady_state)
     B = len(setups)
     if initial is not None and all(i is None for i in initial):
         initial = None
@@ -624,8 +623,6 @@ def run_batch(setups, *, record_revolutions=None, max_transient_revolutions=None
     monitors = [DivergenceMonitor(s.speed_rpm) for s in setups]
     out, failures = {}, {}
     # shooting (phase 3): each speed's Shooting, its current iterate and result
-    mode = steady_state or s0.model.config.solver.steady_state
-    n_period = periodic_steps(s0, mode, max_rev)
     shooters, iterates, shot = {}, {}, {}
     if n_period:
         phase[:] = 3
@@ -738,7 +735,7 @@ def run_batch(setups, *, record_revolutions=None, max_transient_revolutions=None
                 if not check(b, t[j]):
                     continue
                 history[b].append({"R": np.max(rec.win_fm[b]) / static_force[b],
-                                   "rms": np.sqrt(np.mean(np.sum(rec.win_fb[b] ** 2, -1), 0))})
+                                   "rms": rms(rec.win_fb[b])})
                 h = history[b]
                 steady = (len(h) > lag and n >= min_transient_revolutions * per_rev
                           and steady_state_reached(h[-1 - lag], h[-1], tol))

@@ -579,6 +579,7 @@ def bench_steady(speeds=STEADY_SPEEDS, *, cases=STEADY_CASES, steps_per_mesh=Non
     the shooting's R and bearing RMS against the transient's."""
     from .dynamics import run_dynamics, setup_dynamics
     from .model import build_model
+    from .signals import dynamic_coefficient, rms
     base = _model("paper_spur")
     out = {"steps_per_mesh": steps_per_mesh, "reduction_cutoff_hz": reduction_cutoff_hz,
            "record_revolutions": record_revolutions, "cases": {}}
@@ -598,8 +599,8 @@ def bench_steady(speeds=STEADY_SPEEDS, *, cases=STEADY_CASES, steps_per_mesh=Non
                 traj = run_dynamics(s, record_revolutions=record_revolutions, steady_state=mode)
                 row[f"{mode}_wall_s"] = time.perf_counter() - t
                 row[f"{mode}_steps_before_record"] = int(round(traj.transient_revolutions * per_rev))
-                R = traj.mesh_force_peak / s.static.mesh_force
-                res[mode] = (R, np.sqrt(np.mean(np.sum(traj.bearing_force ** 2, -1), 0)))
+                res[mode] = (dynamic_coefficient(np.array([traj.mesh_force_peak]),
+                                                 s.static.mesh_force), rms(traj.bearing_force))
                 if traj.periodic is not None:
                     row["periods"] = traj.periodic.periods
                     row["converged"] = bool(traj.periodic.converged)

@@ -77,7 +77,7 @@ class DynamicSetup:
     backend: str
     unbalance: object = None
     event_phases: np.ndarray = None   # mesh-period fractions of resolved contact events
-    Minv: np.ndarray = None
+    Minv: np.ndarray = None           # M⁻¹ once needed (inverse_mass)
     _events: dict = None              # step in period -> [(u, u_before, u_after)], see step_events
     reduction: object = None          # tgear.reduction.Reduction, or None: the full model
     U0: np.ndarray = None             # the static state in the integration coordinates
@@ -142,6 +142,13 @@ class DynamicSetup:
         if self._events is None:
             self._events = event_offsets(self.event_phases, self.steps_per_mesh)
         return self._events.get(n % self.steps_per_mesh, [])
+
+    def inverse_mass(self) -> np.ndarray:
+        """M⁻¹ (computed on first use, kept): the accelerations from the equation of
+        motion at restarts (contact events, shooting)."""
+        if self.Minv is None:
+            self.Minv = np.linalg.inv(self.M)
+        return self.Minv
 
     def external_force(self, t: float) -> np.ndarray:
         """F_ext(t): the constant loads plus the imbalance at time t."""
@@ -296,8 +303,7 @@ def setup_dynamics(model, speed_rpm, *, bearing_model="nonlinear", mesh_model="n
         U0i = red.coordinates(U0)
     return DynamicSetup(model, float(speed_rpm), omega1, bearing_model, mesh_model, static, lin,
                         M, C, K, F, nl, mesh_pos, bearing_pos, dt, n_steps, imbalance, backend,
-                        unbalance, phases, np.linalg.inv(M) if len(phases) else None,
-                        reduction=red, U0=U0i)
+                        unbalance, phases, reduction=red, U0=U0i)
 
 
 def reduce_structure(model, M, K, F, nl, cutoff_hz, U0):
@@ -582,9 +588,11 @@ def continued_state(s: DynamicSetup, previous) -> tuple:
 
 
 def run_schedule(s: DynamicSetup, record_revolutions=None, max_transient_revolutions=None,
-                 steady_tolerance=None) -> tuple:
+                 steady_tolerance=None, steady_state=None) -> tuple:
     """(steps per revolution, recorded steps, maximum transient revolutions, steady
-    tolerance, lag in windows) of a run, from the arguments or the config.
+    tolerance, lag in windows, steps per shooting period or None) of a run, from
+    the arguments or the config (the last: :func:`tgear.periodic.periodic_steps`
+    of ``steady_state``, default ``solver.steady_state``).
 
     The lag: a window's R and RMS are compared with the window one forcing period
     earlier — one revolution, or the gear's revolution (≈ Z2/Z1 pinion
@@ -600,7 +608,9 @@ def run_schedule(s: DynamicSetup, record_revolutions=None, max_transient_revolut
     lag = 1
     if s.imbalance and s.model.config.operating.imbalance_gear > 0:
         lag = max(1, int(round(s.model.gear_pair.z2 / z1)))
-    return per_rev, int(round(rec_rev * per_rev)), max_rev, tol, lag
+    from .periodic import periodic_steps
+    n_period = periodic_steps(s, steady_state or cfg.steady_state, max_rev)
+    return per_rev, int(round(rec_rev * per_rev)), max_rev, tol, lag, n_period
 
 
 def run_dynamics(s: DynamicSetup, *, record_revolutions=None, max_transient_revolutions=None,
@@ -624,12 +634,11 @@ def run_dynamics(s: DynamicSetup, *, record_revolutions=None, max_transient_revo
     instead of the static state at rest (see :func:`continued_state`); the final
     state is returned in ``Trajectory.final_state``.
     """
-    from .periodic import periodic_steps
-    from .signals import steady_state_reached
+    from .signals import rms, steady_state_reached
 
     z1 = s.model.gear_pair.z1
-    per_rev, n_rec, max_rev, tol, lag = run_schedule(s, record_revolutions,
-                                                     max_transient_revolutions, steady_tolerance)
+    per_rev, n_rec, max_rev, tol, lag, n_period = run_schedule(
+        s, record_revolutions, max_transient_revolutions, steady_tolerance, steady_state)
     clearance = min(b.bearing.clearance for b in s.model.bearings)
     peaks = []  # (t, F_mesh) just after the resolved contact events of the record
     forces = _Forces(s)
@@ -688,8 +697,6 @@ def run_dynamics(s: DynamicSetup, *, record_revolutions=None, max_transient_revo
             buf["lines"][k] = forces.line_force
         return buf, rec
 
-    mode = steady_state or s.model.config.solver.steady_state
-    n_period = periodic_steps(s, mode, max_rev)
     shooting = None
 
     def settle(U, V, A, t):
@@ -702,7 +709,7 @@ def run_dynamics(s: DynamicSetup, *, record_revolutions=None, max_transient_revo
             U, V, A, t = advance(U, V, A, t, per_rev, rec)
             transient += per_rev
             history.append({"R": np.max(buf["fm"]) / static_force,
-                            "rms": np.sqrt(np.mean(np.sum(buf["fb"] ** 2, -1), 0))})
+                            "rms": rms(buf["fb"])})
             if progress is not None:
                 progress(transient / per_rev)
             if (len(history) > lag and transient >= min_transient_revolutions * per_rev
@@ -835,9 +842,7 @@ def _restart_acceleration(s, forces, U, V, t_eval):
     if len(s.nl_dofs):
         fs, _, _ = forces(U[s.nl_dofs], V[s.nl_dofs], t_eval)
         F[s.nl_dofs] -= fs
-    if s.Minv is None:
-        s.Minv = np.linalg.inv(s.M)
-    return s.Minv @ F
+    return s.inverse_mass() @ F
 
 
 def _step(s: DynamicSetup, integ, forces, U, V, A, t, dt=None, t_shift=0.0, level=0):

@@ -155,8 +155,8 @@ def linear_tangent(s) -> tuple:
     stiffness K̄_M over a mesh period, the films' K_b, C_b at the static journal
     positions — the system whose free response the shooting's Φ̄ models."""
     lin = s.linear
-    K = np.array(_dense(s.K), float)
-    C = np.array(_dense(s.C), float)
+    K = np.array(s.K, float)
+    C = np.array(s.C, float)
     extra_k, extra_c = [], []
     if s.mesh_model == "nonlinear":
         extra_k.append(lin.K_mesh)
@@ -167,10 +167,6 @@ def linear_tangent(s) -> tuple:
     for X, out in [(x, K) for x in extra_k] + [(x, C) for x in extra_c]:
         out += X if red is None else red.matrix(X)
     return K, C
-
-
-def _dense(X):
-    return X.toarray() if hasattr(X, "toarray") else X
 
 
 def linear_monodromy(M, C, K, h, n_steps) -> np.ndarray:
@@ -200,7 +196,7 @@ class LinearShooting:
 
     def __init__(self, M, C, K, h, n_steps):
         import scipy.linalg as sla
-        M = np.asarray(_dense(M), float)
+        M = np.asarray(M, float)
         n = M.shape[0]
         self.n = n
         self.R = rigid_modes(M, K)
