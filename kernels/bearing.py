@@ -38,7 +38,7 @@ __all__ = ["N_GAUSS", "NZ_MAX", "PACKED_WIDTH", "force_many", "force_packed", "p
            "force_tilted_many", "tilted_rule_table"]
 
 #: Gauss–Legendre points on the film zone (the NumPy twin uses the same number).
-N_GAUSS = 32
+N_GAUSS = 16
 #: columns of the packed in-place array of :func:`force_packed`.
 PACKED_WIDTH = 20
 #: largest number of axial points of the tilted kernel (size of its local arrays).
@@ -48,23 +48,16 @@ SERIAL_BELOW_ALIGNED = 1024
 SERIAL_BELOW_TILTED = 64
 
 _PI = math.pi
-_gauss_field = None
 _rule_cache: dict = {}
+
+# Gauss–Legendre nodes and weights on [−1, 1], compile-time constants of the kernels
+# (no Taichi field: a field is materialised on first use, which Taichi allows on
+# the thread of ti.init only — a dashboard's worker thread would fail)
+_GL_S, _GL_W = (tuple(float(v) for v in a) for a in np.polynomial.legendre.leggauss(N_GAUSS))
 
 vec11 = ti.types.vector(11, ti.f64)
 vec37 = ti.types.vector(37, ti.f64)
 vec4 = ti.types.vector(4, ti.f64)
-
-
-def _gauss():
-    """The (N_GAUSS, 2) field of Gauss–Legendre nodes and weights on [−1, 1]."""
-    global _gauss_field
-    if _gauss_field is None:
-        ensure_taichi()
-        s, w = np.polynomial.legendre.leggauss(N_GAUSS)
-        _gauss_field = ti.field(ti.f64, shape=(N_GAUSS, 2))
-        _gauss_field.from_numpy(np.stack([s, w], axis=1))
-    return _gauss_field
 
 
 @ti.func
@@ -111,7 +104,7 @@ def _frame(x, y, vx, vy, om, C):
 
 
 @ti.func
-def _aligned_state(R, L, C, mu, x, y, vx, vy, om, gl: ti.template()):
+def _aligned_state(R, L, C, mu, x, y, vx, vy, om):
     """[F, ∂F/∂(x, y, ẋ, ẏ), status] of one aligned journal."""
     res = vec11(0.0)
     # test ε itself, as _frame computes it: x² + y² < C² can still round to ε = 1
@@ -121,8 +114,8 @@ def _aligned_state(R, L, C, mu, x, y, vx, vy, om, gl: ti.template()):
         cm, sm, eps, root, ome2, A, B, ca, sa = _frame(x, y, vx, vy, om, C)
         ga, span = _zone_map(cm, sm, ca, sa, eps, root)
         k = mu * R * L * L * L * 0.5
-        for j in range(N_GAUSS):
-            cth, sth, q, wt = _node(ga, span, gl[j, 0], gl[j, 1], cm, sm, eps, root)
+        for j in ti.static(range(N_GAUSS)):
+            cth, sth, q, wt = _node(ga, span, _GL_S[j], _GL_W[j], cm, sm, eps, root)
             ih = 1.0 / (C * ome2 * q)
             ih3 = ih * ih * ih
             G = A * sth + B * cth
@@ -141,12 +134,12 @@ def _aligned_state(R, L, C, mu, x, y, vx, vy, om, gl: ti.template()):
 @ti.kernel
 def _aligned_serial(params: ti.types.ndarray(dtype=ti.f64, ndim=2),
                     states: ti.types.ndarray(dtype=ti.f64, ndim=3),
-                    out: ti.types.ndarray(dtype=ti.f64, ndim=3), gl: ti.template()):
+                    out: ti.types.ndarray(dtype=ti.f64, ndim=3)):
     ti.loop_config(serialize=True)
     for b, i in ti.ndrange(states.shape[0], states.shape[1]):
         r = _aligned_state(params[b, 0], params[b, 1], params[b, 2], params[b, 3],
                            states[b, i, 0], states[b, i, 1], states[b, i, 2],
-                           states[b, i, 3], states[b, i, 4], gl)
+                           states[b, i, 3], states[b, i, 4])
         for c in ti.static(range(11)):
             out[b, i, c] = r[c]
 
@@ -154,11 +147,11 @@ def _aligned_serial(params: ti.types.ndarray(dtype=ti.f64, ndim=2),
 @ti.kernel
 def _aligned_parallel(params: ti.types.ndarray(dtype=ti.f64, ndim=2),
                       states: ti.types.ndarray(dtype=ti.f64, ndim=3),
-                      out: ti.types.ndarray(dtype=ti.f64, ndim=3), gl: ti.template()):
+                      out: ti.types.ndarray(dtype=ti.f64, ndim=3)):
     for b, i in ti.ndrange(states.shape[0], states.shape[1]):
         r = _aligned_state(params[b, 0], params[b, 1], params[b, 2], params[b, 3],
                            states[b, i, 0], states[b, i, 1], states[b, i, 2],
-                           states[b, i, 3], states[b, i, 4], gl)
+                           states[b, i, 3], states[b, i, 4])
         for c in ti.static(range(11)):
             out[b, i, c] = r[c]
 
@@ -203,30 +196,30 @@ def force_many(params, states, out=None):
     """
     params, states, bad = _prepare(params, states, 5)
     out = _output(out, states.shape[:2] + (11,))
-    gl = _gauss()
+    ensure_taichi()
     n = states.shape[0] * states.shape[1]
     kernel = _aligned_serial if n < SERIAL_BELOW_ALIGNED else _aligned_parallel
-    kernel(params, states, out, gl)
+    kernel(params, states, out)
     return _finish(out, bad)
 
 
 @ti.kernel
-def _packed_serial(work: ti.types.ndarray(dtype=ti.f64, ndim=3), gl: ti.template()):
+def _packed_serial(work: ti.types.ndarray(dtype=ti.f64, ndim=3)):
     ti.loop_config(serialize=True)
     for b, i in ti.ndrange(work.shape[0], work.shape[1]):
         r = _aligned_state(work[b, i, 5], work[b, i, 6], work[b, i, 7], work[b, i, 8],
                            work[b, i, 0], work[b, i, 1], work[b, i, 2], work[b, i, 3],
-                           work[b, i, 4], gl)
+                           work[b, i, 4])
         for c in ti.static(range(11)):
             work[b, i, 9 + c] = r[c]
 
 
 @ti.kernel
-def _packed_parallel(work: ti.types.ndarray(dtype=ti.f64, ndim=3), gl: ti.template()):
+def _packed_parallel(work: ti.types.ndarray(dtype=ti.f64, ndim=3)):
     for b, i in ti.ndrange(work.shape[0], work.shape[1]):
         r = _aligned_state(work[b, i, 5], work[b, i, 6], work[b, i, 7], work[b, i, 8],
                            work[b, i, 0], work[b, i, 1], work[b, i, 2], work[b, i, 3],
-                           work[b, i, 4], gl)
+                           work[b, i, 4])
         for c in ti.static(range(11)):
             work[b, i, 9 + c] = r[c]
 
@@ -242,16 +235,16 @@ def force_packed(work):
     if not (isinstance(work, np.ndarray) and work.dtype == np.float64 and work.ndim == 3
             and work.shape[2] == PACKED_WIDTH and work.flags.c_contiguous):
         raise ValueError(f"work must be a C-contiguous float64 (nb, m, {PACKED_WIDTH}) array")
-    gl = _gauss()
+    ensure_taichi()
     n = work.shape[0] * work.shape[1]
     kernel = _packed_serial if n < SERIAL_BELOW_ALIGNED else _packed_parallel
     if np.isfinite(work[..., :9]).all():
-        kernel(work, gl)
+        kernel(work)
         return work
     bad = ~np.isfinite(work[..., :9]).all(axis=2)
     saved = work[bad, :9].copy()
     work[bad, :9] = 0.0
-    kernel(work, gl)
+    kernel(work)
     work[bad, :9] = saved
     work[bad, 9:] = 0.0
     work[bad, 19] = 2.0
@@ -267,7 +260,7 @@ def prepare_force_packed(work):
     force_packed(work)           # validates the array and compiles the kernel
     n = work.shape[0] * work.shape[1]
     launch = prepared_launch(_packed_serial if n < SERIAL_BELOW_ALIGNED else _packed_parallel,
-                             work, _gauss())
+                             work)
     inputs = work[..., :9]
 
     def call():

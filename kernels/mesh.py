@@ -36,8 +36,12 @@ the 24 local DOF indices, first and end chunk), per chunk (first slice, end
 slice, group), the k_len table, the pitch errors e1 (Z1), e2 (Z2); the header's
 ``n_static`` is its length, where X starts in the work array (out follows X).
 Output row: [F_mesh, Σ f V (n_m), K_M (n_m² if need_K), Δ (n_p), f (n_p),
-k (n_p), chunk partials (29 per chunk), scratch (192)], n_p = n_k n_s,
-point index p = k_index · n_s + j.
+k (n_p), chunk partials (29 per chunk), scratch (192), slice sums S0, S1, S2
+(n_s each: Σ_k k ξ^p over the active points of slice j), force per line (n_k),
+the counts of zone and active points (2)], n_p = n_k n_s, point index
+p = k_index · n_s + j. The slice sums, line forces and counts spare the
+solver's hot path the NumPy reductions over the points
+(:class:`MeshWorkspace`).
 """
 
 
@@ -104,14 +108,16 @@ def _chunks(mesh) -> np.ndarray:
     return np.array(rows, dtype=np.float64)
 
 
-def _out_layout(n_m: int, n_p: int, n_c: int, need_K: bool) -> dict:
+def _out_layout(n_m: int, n_p: int, n_c: int, need_K: bool, n_s: int, n_k: int) -> dict:
     o = {"F": 0, "gen": 1, "K": 1 + n_m}
     o["delta"] = o["K"] + (n_m * n_m if need_K else 0)
     o["force"] = o["delta"] + n_p
     o["k"] = o["force"] + n_p
     o["part"] = o["k"] + n_p
     o["scratch"] = o["part"] + PART * n_c
-    o["size"] = o["scratch"] + SCRATCH
+    o["S"] = o["scratch"] + SCRATCH
+    o["lines"] = o["S"] + 3 * n_s
+    o["size"] = o["lines"] + n_k + 2
     return o
 
 
@@ -122,7 +128,8 @@ def _layout(mesh, need_K: bool) -> dict:
     if lay is None:
         static = pack_static(mesh)
         lay = mesh._cache[key] = _out_layout(mesh.n_dofs, mesh.n_points,
-                                             int(static[_H["n_c"]]), need_K)
+                                             int(static[_H["n_c"]]), need_K, mesh.n_slices,
+                                             mesh.n_lines)
     return lay
 
 
@@ -169,6 +176,15 @@ class MeshWorkspace:
         self.serial = nb * mesh.n_points < PARALLEL_POINTS
         self._launch = None
         self.state = None
+        ns, nk = mesh.n_slices, mesh.n_lines
+        #: (nb, 3, n_s) S0, S1, S2 per slice (:meth:`GearMesh.reduced_tangent`'s sums)
+        self.slice_sums = self.out[:, lay["S"]:lay["S"] + 3 * ns].reshape(nb, 3, ns)
+        #: (nb, n_k) contact force per line (N)
+        self.line_force = self.out[:, lay["lines"]:lay["lines"] + nk]
+        #: (nb,) F_mesh = Σ f (N)
+        self.total_force = self.out[:, 0]
+        #: (nb, 2) points in the zone, points in contact
+        self.counts = self.out[:, lay["lines"] + nk:lay["lines"] + nk + 2]
         if nb == 1:
             st = self.views(self.out)
             self.state = MeshState(st.delta[0], st.force[0], st.stiffness[0],
@@ -233,13 +249,26 @@ def _build(ti):
                 s += c2 * (u * u if ex > 1.5 else u)
         return s
 
-    @ti.kernel
-    def contact(w: nd1, nb: i32, need_K: i32, serial: ti.template()):
+    @ti.func
+    def out_size(n_m, n_p, n_c, n_s, n_k, need_K):
+        """Length of a state's output row (:func:`_out_layout`)."""
+        return 1 + n_m + need_K * n_m * n_m + 3 * n_p + PART * n_c + SCRATCH + 3 * n_s + n_k + 2
+
+    @ti.func
+    def out_row(w: ti.template(), nb, b, need_K):
+        """Where state b's output row starts in the work array."""
+        n_m = ti.cast(w[H["n_m"]], i32)
+        n_p = ti.cast(w[H["n_k"]], i32) * ti.cast(w[H["n_s"]], i32)
+        n_O = out_size(n_m, n_p, ti.cast(w[H["n_c"]], i32), ti.cast(w[H["n_s"]], i32),
+                       ti.cast(w[H["n_k"]], i32), need_K)
+        return ti.cast(w[H["n_static"]], i32) + nb * (1 + n_m) + b * n_O
+
+    @ti.func
+    def chunk_points(w: ti.template(), nb, b, c, need_K):
+        """Every point of chunk c of state b: Δ, f, k and the slice sums S0, S1,
+        S2 per slice; the chunk's partial moments (first loop)."""
         n_s = ti.cast(w[H["n_s"]], i32)
         n_k = ti.cast(w[H["n_k"]], i32)
-        n_m = ti.cast(w[H["n_m"]], i32)
-        n_g = ti.cast(w[H["n_g"]], i32)
-        n_c = ti.cast(w[H["n_c"]], i32)
         n_tab = ti.cast(w[H["n_tab"]], i32)
         k_min = ti.cast(w[H["k_min"]], i64)
         z1 = ti.cast(w[H["z1"]], i64)
@@ -253,122 +282,160 @@ def _build(ti):
         o_tab = ti.cast(w[H["o_tab"]], i32)
         o_e1 = ti.cast(w[H["o_e1"]], i32)
         o_e2 = ti.cast(w[H["o_e2"]], i32)
+        n_m = ti.cast(w[H["n_m"]], i32)
+        n_c = ti.cast(w[H["n_c"]], i32)
+        n_X = 1 + n_m
+        o_X = ti.cast(w[H["n_static"]], i32)
         n_p = n_k * n_s
-        o_K = 1 + n_m
-        o_d = o_K + need_K * n_m * n_m
+        ob = out_row(w, nb, b, need_K)
+        o_d = ob + 1 + n_m + need_K * n_m * n_m
         o_f = o_d + n_p
         o_k = o_f + n_p
         o_part = o_k + n_p
-        o_w = o_part + PART * n_c
-        n_X = 1 + n_m
-        o_X = ti.cast(w[H["n_static"]], i32)
-        o_O = o_X + nb * n_X
-        n_O = o_w + SCRATCH
+        o_S = o_part + PART * n_c + SCRATCH
+        cb = o_chunk + CHUNK * c
+        j0 = ti.cast(w[cb], i32)
+        j1 = ti.cast(w[cb + 1], i32)
+        base = o_group + GROUP * ti.cast(w[cb + 2], i32)
+        ca = ti.Vector.zero(f64, 8)
+        for i in range(24):
+            qi = w[o_X + b * n_X + 1 + ti.cast(w[base + 192 + i], i32)]
+            for p in ti.static(range(8)):
+                ca[p] += w[base + 24 * p + i] * qi
+        s = r_b1 * w[o_X + b * n_X + 0] / p_bt
+        fl = ti.floor(s)
+        frac = s - fl
+        n0 = ti.cast(fl, i64)
+        mom = ti.Vector.zero(f64, PART)
+        for j in range(j0, j1):
+            sb = o_slice + SLICE * j
+            t, shift, lead, wt = w[sb], w[sb + 1], w[sb + 2], w[sb + 3]
+            a = ca[0] + t * (ca[1] + t * (ca[2] + t * ca[3]))
+            bb = ca[4] + t * (ca[5] + t * (ca[6] + t * ca[7]))
+            S0, S1, S2, F0, F1 = 0.0, 0.0, 0.0, 0.0, 0.0
+            for kk in range(n_k):
+                kl = k_min + kk
+                xi = xi_A + p_bt * (frac + ti.cast(kl, f64)) - shift
+                d, f, kj = 0.0, 0.0, 0.0
+                if xi >= xi_A and xi <= xi_E:
+                    u = (xi - xi_A) / dx
+                    it = ti.min(ti.cast(ti.floor(u), i32), n_tab - 2)
+                    tt = u - ti.cast(it, f64)
+                    kj = wt * (w[o_tab + it] * (1.0 - tt) + w[o_tab + it + 1] * tt)
+                    tooth = n0 - kl
+                    i1 = ti.cast(tooth % z1, i32)
+                    i2 = ti.cast(tooth % z2, i32)
+                    de = (relief(xi, xi_A, xi_E, c1, l1, c2, l2, ex) + lead
+                          + w[o_e1 + i1] + w[o_e2 + i2])
+                    d = a + xi * bb - de
+                    if d > 0.0:
+                        f = kj * d
+                        S0 += kj
+                        S1 += kj * xi
+                        S2 += kj * xi * xi
+                        F0 += f
+                        F1 += f * xi
+                pidx = kk * n_s + j
+                w[o_d + pidx] = d
+                w[o_f + pidx] = f
+                w[o_k + pidx] = kj
+            w[o_S + j] = S0
+            w[o_S + n_s + j] = S1
+            w[o_S + 2 * n_s + j] = S2
+            tp = 1.0
+            for r in ti.static(range(7)):
+                mom[r] += S0 * tp
+                mom[7 + r] += S1 * tp
+                mom[14 + r] += S2 * tp
+                if ti.static(r < 4):
+                    mom[21 + r] += F0 * tp
+                    mom[25 + r] += F1 * tp
+                tp *= t
+        for r in ti.static(range(PART)):
+            w[o_part + PART * c + r] = mom[r]
 
+    @ti.func
+    def assemble(w: ti.template(), nb, b, need_K):
+        """State b: F_mesh, Σ f V and K_M from the chunks' partial moments, the
+        force per line and the counts of zone and active points (second loop)."""
+        n_s = ti.cast(w[H["n_s"]], i32)
+        n_k = ti.cast(w[H["n_k"]], i32)
+        n_m = ti.cast(w[H["n_m"]], i32)
+        n_g = ti.cast(w[H["n_g"]], i32)
+        n_c = ti.cast(w[H["n_c"]], i32)
+        o_group = ti.cast(w[H["o_group"]], i32)
+        n_p = n_k * n_s
+        ob = out_row(w, nb, b, need_K)
+        o_K = ob + 1 + n_m
+        o_d = o_K + need_K * n_m * n_m
+        o_part = o_d + 3 * n_p
+        o_w = o_part + PART * n_c
+        o_L = o_w + SCRATCH + 3 * n_s
+        for i in range(n_m):
+            w[ob + 1 + i] = 0.0
+        if need_K:
+            for i in range(n_m * n_m):
+                w[o_K + i] = 0.0
+        total = 0.0
+        for g in range(n_g):
+            base = o_group + GROUP * g
+            c0 = ti.cast(w[base + 216], i32)
+            c_end = ti.cast(w[base + 217], i32)
+            mom = ti.Vector.zero(f64, PART)
+            for c in range(c0, c_end):
+                for r in ti.static(range(PART)):
+                    mom[r] += w[o_part + PART * c + r]
+            total += mom[21]
+            for i in range(24):
+                v = 0.0
+                for p in ti.static(range(4)):
+                    v += mom[21 + p] * w[base + 24 * p + i]
+                    v += mom[25 + p] * w[base + 24 * (4 + p) + i]
+                col = ob + 1 + ti.cast(w[base + 192 + i], i32)
+                w[col] = w[col] + v
+            if need_K:
+                for p in ti.static(range(8)):       # W = H C, H the moment matrix
+                    for i in range(24):
+                        v = 0.0
+                        for qq in ti.static(range(8)):
+                            v += mom[ti.static(_moment_index(p, qq))] * w[base + 24 * qq + i]
+                        w[o_w + 24 * p + i] = v
+                for i in range(24):                  # K_group = Cᵀ W (symmetric)
+                    ci = ti.cast(w[base + 192 + i], i32)
+                    for m in range(i, 24):
+                        v = 0.0
+                        for p in ti.static(range(8)):
+                            v += w[base + 24 * p + i] * w[o_w + 24 * p + m]
+                        cm = ti.cast(w[base + 192 + m], i32)
+                        idx = o_K + n_m * ci + cm
+                        w[idx] = w[idx] + v
+                        if m != i:
+                            idx = o_K + n_m * cm + ci
+                            w[idx] = w[idx] + v
+        w[ob] = total
+        n_zone, n_active = 0.0, 0.0
+        for kk in range(n_k):
+            line = 0.0
+            for j in range(n_s):
+                p = kk * n_s + j
+                line += w[o_d + n_p + p]
+                if w[o_d + 2 * n_p + p] > 0.0:
+                    n_zone += 1.0
+                    if w[o_d + p] > 0.0:
+                        n_active += 1.0
+            w[o_L + kk] = line
+        w[o_L + n_k] = n_zone
+        w[o_L + n_k + 1] = n_active
+
+    @ti.kernel
+    def contact(w: nd1, nb: i32, need_K: i32, serial: ti.template()):
+        n_c = ti.cast(w[H["n_c"]], i32)
         ti.loop_config(serialize=serial)
         for b, c in ti.ndrange(nb, n_c):
-            cb = o_chunk + CHUNK * c
-            j0 = ti.cast(w[cb], i32)
-            j1 = ti.cast(w[cb + 1], i32)
-            base = o_group + GROUP * ti.cast(w[cb + 2], i32)
-            ca = ti.Vector.zero(f64, 8)
-            for i in range(24):
-                qi = w[o_X + b * n_X + 1 + ti.cast(w[base + 192 + i], i32)]
-                for p in ti.static(range(8)):
-                    ca[p] += w[base + 24 * p + i] * qi
-            s = r_b1 * w[o_X + b * n_X + 0] / p_bt
-            fl = ti.floor(s)
-            frac = s - fl
-            n0 = ti.cast(fl, i64)
-            mom = ti.Vector.zero(f64, PART)
-            for j in range(j0, j1):
-                sb = o_slice + SLICE * j
-                t, shift, lead, wt = w[sb], w[sb + 1], w[sb + 2], w[sb + 3]
-                a = ca[0] + t * (ca[1] + t * (ca[2] + t * ca[3]))
-                bb = ca[4] + t * (ca[5] + t * (ca[6] + t * ca[7]))
-                S0, S1, S2, F0, F1 = 0.0, 0.0, 0.0, 0.0, 0.0
-                for kk in range(n_k):
-                    kl = k_min + kk
-                    xi = xi_A + p_bt * (frac + ti.cast(kl, f64)) - shift
-                    d, f, kj = 0.0, 0.0, 0.0
-                    if xi >= xi_A and xi <= xi_E:
-                        u = (xi - xi_A) / dx
-                        it = ti.min(ti.cast(ti.floor(u), i32), n_tab - 2)
-                        tt = u - ti.cast(it, f64)
-                        kj = wt * (w[o_tab + it] * (1.0 - tt) + w[o_tab + it + 1] * tt)
-                        tooth = n0 - kl
-                        i1 = ti.cast(tooth % z1, i32)
-                        i2 = ti.cast(tooth % z2, i32)
-                        de = (relief(xi, xi_A, xi_E, c1, l1, c2, l2, ex) + lead
-                              + w[o_e1 + i1] + w[o_e2 + i2])
-                        d = a + xi * bb - de
-                        if d > 0.0:
-                            f = kj * d
-                            S0 += kj
-                            S1 += kj * xi
-                            S2 += kj * xi * xi
-                            F0 += f
-                            F1 += f * xi
-                    pidx = kk * n_s + j
-                    w[o_O + b * n_O + o_d + pidx] = d
-                    w[o_O + b * n_O + o_f + pidx] = f
-                    w[o_O + b * n_O + o_k + pidx] = kj
-                tp = 1.0
-                for r in ti.static(range(7)):
-                    mom[r] += S0 * tp
-                    mom[7 + r] += S1 * tp
-                    mom[14 + r] += S2 * tp
-                    if ti.static(r < 4):
-                        mom[21 + r] += F0 * tp
-                        mom[25 + r] += F1 * tp
-                    tp *= t
-            for r in ti.static(range(PART)):
-                w[o_O + b * n_O + o_part + PART * c + r] = mom[r]
-
+            chunk_points(w, nb, b, c, need_K)
         ti.loop_config(serialize=serial)
         for b in range(nb):
-            for i in range(n_m):
-                w[o_O + b * n_O + 1 + i] = 0.0
-            if need_K:
-                for i in range(n_m * n_m):
-                    w[o_O + b * n_O + o_K + i] = 0.0
-            total = 0.0
-            for g in range(n_g):
-                base = o_group + GROUP * g
-                c0 = ti.cast(w[base + 216], i32)
-                c_end = ti.cast(w[base + 217], i32)
-                mom = ti.Vector.zero(f64, PART)
-                for c in range(c0, c_end):
-                    for r in ti.static(range(PART)):
-                        mom[r] += w[o_O + b * n_O + o_part + PART * c + r]
-                total += mom[21]
-                for i in range(24):
-                    v = 0.0
-                    for p in ti.static(range(4)):
-                        v += mom[21 + p] * w[base + 24 * p + i]
-                        v += mom[25 + p] * w[base + 24 * (4 + p) + i]
-                    col = 1 + ti.cast(w[base + 192 + i], i32)
-                    w[o_O + b * n_O + col] = w[o_O + b * n_O + col] + v
-                if need_K:
-                    for p in ti.static(range(8)):       # W = H C, H the moment matrix
-                        for i in range(24):
-                            v = 0.0
-                            for qq in ti.static(range(8)):
-                                v += mom[ti.static(_moment_index(p, qq))] * w[base + 24 * qq + i]
-                            w[o_O + b * n_O + o_w + 24 * p + i] = v
-                    for i in range(24):                  # K_group = Cᵀ W (symmetric)
-                        ci = ti.cast(w[base + 192 + i], i32)
-                        for m in range(i, 24):
-                            v = 0.0
-                            for p in ti.static(range(8)):
-                                v += w[base + 24 * p + i] * w[o_O + b * n_O + o_w + 24 * p + m]
-                            cm = ti.cast(w[base + 192 + m], i32)
-                            idx = o_K + n_m * ci + cm
-                            w[o_O + b * n_O + idx] = w[o_O + b * n_O + idx] + v
-                            if m != i:
-                                idx = o_K + n_m * cm + ci
-                                w[o_O + b * n_O + idx] = w[o_O + b * n_O + idx] + v
-            w[o_O + b * n_O + 0] = total
+            assemble(w, nb, b, need_K)
 
     from .runtime import check_finite, debug_enabled
     debug = debug_enabled()
@@ -382,6 +449,9 @@ def _build(ti):
             check_finite("mesh contact", out, X)
 
     launch.kernel = contact     # the Taichi kernel itself (prepared launches)
+    # the loop bodies, for kernels that evaluate the mesh among other things
+    # (tgear.kernels.forces)
+    launch.chunk_points, launch.assemble = chunk_points, assemble
     return launch
 
 

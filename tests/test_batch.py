@@ -70,11 +70,12 @@ def test_batch_composition_changes_a_speed_by_rounding_only(spur):
     assert _rel(alone[0].bearing_force, both[1].bearing_force) < 1e-10
 
 
-def test_mesh_tangent_low_rank(spur):
-    """K_M = Q D Qᵀ (GearMesh.tangent_basis, reduced_tangent) equals the kernel's
-    assembled K_M."""
+def test_mesh_tangent_low_rank(spur, helical):
+    """K_M = Q D Qᵀ (GearMesh.tangent_basis, D from the forces kernel's slice sums:
+    tangent_from_sums) equals the NumPy twin's assembled K_M, spur and helical
+    (where the ξ-weighted sums S1, S2 enter)."""
     from tgear.batch import _BatchForces
-    for name, model in (("spur", spur),):
+    for name, model in (("spur", spur), ("helical", helical)):
         s = setup_dynamics(model, 5013.0, steps_per_mesh=32)
         fo = _BatchForces([s])
         q = s.static.displacement[model.mesh.dofs] * 1.01
@@ -83,7 +84,7 @@ def test_mesh_tangent_low_rank(spur):
         xs[0, fo.nm:] = s.static.displacement[s.nl_dofs[fo.nm:]]
         fo(np.array([0]), xs, np.zeros_like(xs), np.array([1.234e-4]))
         ref = model.mesh.evaluate(_full(s, q), s.omega1 * 1.234e-4, backend="numpy").K
-        K = fo.Q @ fo.Dm[0] @ fo.Q.T
+        K = fo.Q @ fo.mesh_tangent(np.array([0]))[0] @ fo.Q.T
         assert np.max(np.abs(K - ref)) < 1e-12 * np.max(np.abs(ref))
 
 
@@ -105,7 +106,8 @@ def test_mesh_basis_helical(helical):
     xs = s.static.displacement[s.nl_dofs][None].copy()
     fo(np.array([0]), xs, np.zeros_like(xs), np.array([3e-4]))
     ref = model.mesh.evaluate(s.static.displacement, s.omega1 * 3e-4, backend="numpy").K
-    assert np.max(np.abs(fo.Q @ fo.Dm[0] @ fo.Q.T - ref)) < 1e-12 * np.max(np.abs(ref))
+    K = fo.Q @ fo.mesh_tangent(np.array([0]))[0] @ fo.Q.T
+    assert np.max(np.abs(K - ref)) < 1e-12 * np.max(np.abs(ref))
 
 
 def test_batched_sweep_equals_serial_sweep(spur):

@@ -190,7 +190,7 @@ def test_gauss_points_reach_machine_precision(eps):
         out = rb.aligned_force(b.params[None], st, ng)
         for cols in (slice(0, 2), slice(2, 6), slice(6, 10)):
             assert rel(out[..., cols], ref[..., cols]) < tol
-    assert rb.N_GAUSS == kb.N_GAUSS == 32
+    assert rb.N_GAUSS == kb.N_GAUSS == 16
     coarse = rb.aligned_force(b.params[None], st, 8)
     assert rel(coarse[..., :2], ref[..., :2]) > 1e-12  # the check can fail
 

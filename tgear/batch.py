@@ -17,9 +17,9 @@ each speed leaving the iteration when its own residual is below the bound. The
 tangent is low-rank, J = U D Uᵀ (U = diag(Q, I): the mesh's tangent basis, rank
 19 of 60 for the spur mesh, and the journals' rows), so the Newton matrices
 I + Y J are solved by Woodbury through the (B, r, r) matrices I + G D, G = UᵀYU,
-in one stacked call. The forces of the speeds still iterating are one
-mesh-kernel launch (a batch of states) and one bearing-kernel launch
-(B × n_bearings journals). Short bearings only (finite-length bearings and the
+in one stacked call. The forces of the speeds still iterating are one launch
+of :mod:`tgear.kernels.forces` (the mesh and B × n_bearings journals). Short
+bearings only (finite-length bearings and the
 NumPy-twin backend of the bearings run one speed at a time: :func:`batchable`).
 
 Every speed follows its own Newton path (the mask is per speed) and the kernels
@@ -125,20 +125,19 @@ def batchable(model) -> str | None:
 
 
 class _BatchForces:
-    """f_S and the reduced tangents (D_m: Qᵀ K_M Q; J_b: the journals' Jacobians)
-    of the speeds of a batch (subsets launched as one batch).
-
-    The mesh block continues the last kernel evaluation of a speed exactly when
-    the call is at the same θ1 and no contact point changes state (as
-    :class:`tgear.dynamics._Forces`); the other speeds of the call are one
-    launch of the mesh kernel for that subset."""
+    """f_S of the speeds of a batch, with what their reduced tangents are built
+    from (the slice sums S of the mesh, J_b: the journals' Jacobians): the
+    speeds of a call are one launch of :mod:`tgear.kernels.forces` (a
+    workspace per number of states), as :class:`tgear.dynamics._Forces` for one
+    speed."""
 
     def __init__(self, setups):
         s0 = setups[0]
         self.setups = setups
         B, ns = len(setups), len(s0.nl_dofs)
         self.nm = len(s0.mesh_pos)
-        self.nb = len(s0.model.bearings) if s0.bearing_model == "nonlinear" else 0
+        self.sites = list(s0.model.bearings) if s0.bearing_model == "nonlinear" else []
+        self.nb = len(self.sites)
         self.omega1 = np.array([s.omega1 for s in setups])
         self.mesh = s0.model.mesh if s0.mesh_model == "nonlinear" else None
         self.f = np.zeros((B, ns))
@@ -148,110 +147,45 @@ class _BatchForces:
         self.loss = np.zeros(B)
         self.line_force = np.zeros((B, s0.model.mesh.n_lines if self.mesh is not None else 0))
         self.film = np.zeros((B, nbear, 2))
-        self.spin = np.array([[b.spin * s.omega1 for b in s.model.bearings] for s in setups]).T
-        self._ws, self._bb = {}, {}
+        self.S = np.zeros((B, 3, self.mesh.n_slices if self.mesh is not None else 0))
+        self._ws = {}
         self.Q, self.U = tangent_basis(s0)
-        if self.mesh is not None:
-            npts = (self.mesh.n_lines, self.mesh.n_slices)
-            self.theta0 = np.full(B, np.nan)
-            self.q0 = np.zeros((B, self.nm))
-            self.delta0 = np.zeros((B,) + npts)
-            self.k0 = np.zeros((B,) + npts)
-            self.active0 = np.zeros((B,) + npts, bool)
-            self.zone0 = np.zeros((B,) + npts, bool)
-            self.gen0 = np.zeros((B, self.nm))
-            self.Dm = np.zeros((B, self.Q.shape[1], self.Q.shape[1]))
-            self.total0 = np.zeros(B)
-            self.lines0 = np.zeros((B, npts[0]))
-            self._spur = self.mesh.spur
 
-    def _contact(self, q, theta):
-        """The mesh at the states (q, θ1) (m, n_m), (m,): one kernel launch (or the
-        NumPy twin); the MeshState's arrays are reused by the next call."""
-        if self.setups[0].backend != "taichi":
-            from .reference.mesh import mesh_contact
-            return mesh_contact(self.mesh, q, theta, need_K=False)
-        m = len(q)
+    def _workspace(self, m):
         ws = self._ws.get(m)
         if ws is None:
-            from .kernels import mesh as kernel
-            ws = self._ws[m] = kernel.MeshWorkspace(self.mesh, need_K=False, nb=m)
-        ws.X[:, 0] = theta
-        ws.X[:, 1:] = q
-        ws.launch()
-        return ws.views(ws.out)
-
-    def _bearings(self, m):
-        bb = self._bb.get(m)
-        if bb is None:
-            from .bearing import BearingBatch
-            s0 = self.setups[0]
-            bb = self._bb[m] = BearingBatch([b.bearing for b in s0.model.bearings], m,
-                                            backend=s0.backend)
-        return bb
+            from .dynamics import forces_workspace
+            ws = self._ws[m] = forces_workspace(self.mesh, self.sites, self.setups[0].backend, m)
+        return ws
 
     def __call__(self, idx, xs, vs, t):
         """Forces of the speeds ``idx`` at (x_S, v_S) (m, s), times t (m,); returns
-        the rows of the speeds whose bearing states are bad (outside the
-        clearance, not finite) as a boolean mask (m,)."""
-        bad = np.zeros(len(idx), bool)
-        if self.mesh is not None:
-            self._mesh(idx, xs[:, :self.nm], self.omega1[idx] * t)
+        the rows of the speeds whose bearing states are bad (a journal on the
+        clearance circle) as a boolean mask (m,). A non-finite state gives a
+        non-finite f_S (the Newton residual catches it)."""
+        ws = self._workspace(len(idx))
+        om = self.omega1[idx]
+        ws.theta[:] = om * t
+        ws.omega[:] = om
+        ws.x[:] = xs
+        ws.v[:] = vs
+        ws.launch()
+        self.f[idx] = ws.f
         if self.nb:
-            nm, nb = self.nm, self.nb
-            bb = self._bearings(len(idx))
-            w = bb.work
-            w[:, :, 0:2] = xs[:, nm:].reshape(len(idx), nb, 2).transpose(1, 0, 2)
-            w[:, :, 2:4] = vs[:, nm:].reshape(len(idx), nb, 2).transpose(1, 0, 2)
-            w[:, :, 4] = self.spin[:, idx]
-            bad = bb.launch().any(axis=0)
-            F = bb.F.transpose(1, 0, 2)             # (m, nb, 2)
-            J = bb.J.transpose(1, 0, 2, 3)          # (m, nb, 2, 4)
-            self.f[idx, nm:] = -F.reshape(len(idx), -1)
-            self.Jb[idx] = -J
-            self.film[idx] = F
-        return bad
+            self.Jb[idx] = ws.J
+            self.film[idx] = ws.film
+        if self.mesh is not None:
+            mw = ws.mesh_ws
+            self.mesh_force[idx] = mw.total_force
+            self.line_force[idx] = mw.line_force
+            n_zone, n_active = mw.counts[:, 0], mw.counts[:, 1]
+            self.loss[idx] = (n_zone - n_active) / np.maximum(n_zone, 1.0)
+            self.S[idx] = mw.slice_sums
+        return ws.status > 0.0
 
-    def _mesh(self, idx, q, theta):
-        keep = np.zeros(len(idx), bool)
-        same = self.theta0[idx] == theta
-        if same.any():
-            keep = same.copy()
-            sel = idx[same]
-            dq = q[same] - self.q0[sel]
-            dd = (dq @ self.mesh.A.T)[:, None, :]
-            if not self._spur:
-                dd = dd + self.mesh.xi(theta[same]) * (dq @ self.mesh.B.T)[:, None, :]
-            unchanged = np.all(self.zone0[sel] & (self.delta0[sel] + dd > 0.0) == self.active0[sel],
-                               axis=(1, 2))
-            keep[same] = unchanged
-            if unchanged.any():
-                rows = sel[unchanged]
-                df = np.where(self.active0[rows], self.k0[rows] * dd[unchanged], 0.0)
-                w = (dq[unchanged] @ self.Q)[:, :, None]
-                self.f[rows, :self.nm] = self.gen0[rows] + (self.Dm[rows] @ w)[:, :, 0] @ self.Q.T
-                self.mesh_force[rows] = self.total0[rows] + df.sum(axis=(1, 2))
-                self.line_force[rows] = self.lines0[rows] + df.sum(axis=-1)
-        run = ~keep
-        if not run.any():
-            return
-        rows = idx[run]
-        st = self._contact(q[run], theta[run])
-        nm = self.nm
-        self.f[rows, :nm] = st.gen_force
-        self.mesh_force[rows] = st.total_force
-        self.lines0[rows] = st.force.sum(axis=-1)
-        self.line_force[rows] = self.lines0[rows]
-        zone = st.stiffness > 0
-        active = zone & (st.delta > 0)
-        n_zone = zone.sum(axis=(1, 2))
-        self.loss[rows] = (n_zone - active.sum(axis=(1, 2))) / np.maximum(n_zone, 1)
-        self.theta0[rows], self.q0[rows] = theta[run], q[run]
-        self.delta0[rows], self.k0[rows] = st.delta, st.stiffness
-        self.active0[rows], self.zone0[rows] = active, zone
-        self.gen0[rows], self.total0[rows] = st.gen_force, st.total_force
-        xi = None if self._spur else self.mesh.xi(theta[run])
-        self.Dm[rows] = self.mesh.reduced_tangent(st.stiffness, active, xi)
+    def mesh_tangent(self, sub):
+        """Qᵀ K_M Q (m, r_m, r_m) of the last evaluation of the speeds ``sub``."""
+        return self.mesh.tangent_from_sums(self.S[sub])
 
 
 def _take(a, rows):
@@ -321,7 +255,7 @@ class _Lockstep:
         m, nb = len(sub), fo.nb
         D = np.zeros((m, rm + 2 * nb, rm + 2 * nb))
         if fo.mesh is not None:
-            D[:, :rm, :rm] = fo.Dm[sub]
+            D[:, :rm, :rm] = fo.mesh_tangent(sub)
         jb = fo.Jb[sub]
         for k in range(nb):
             o = rm + 2 * k

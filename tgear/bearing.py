@@ -34,7 +34,7 @@ Frame and signs
 
 Numerics: G = A sin θ + B cos θ with A = Ωx − 2ẏ, B = −Ωy − 2ẋ, so the zone G < 0
 is exactly the half turn θ ∈ (π − ψ, 2π − ψ), ψ = atan2(B, A). It is integrated by
-32-point Gauss–Legendre in Sommerfeld's variable γ (1 − ε cos φ = (1 − ε²)/(1 + ε cos γ),
+16-point Gauss–Legendre in Sommerfeld's variable γ (1 − ε cos φ = (1 − ε²)/(1 + ε cos γ),
 φ from the thinnest film), in which the integrand is a trigonometric polynomial:
 ≲ 1e-12 relative up to ε = 0.99 (tests). At A = B = 0 (no pressure anywhere: a still
 centred journal, or the half-speed whirl ẏ = Ωx/2, ẋ = −Ωy/2) F = 0 and J is the
@@ -130,6 +130,18 @@ def _params_and_names(bearings, names):
     if isinstance(bearings, np.ndarray):
         return bearings, names
     return pack_params(bearings), [b.name for b in bearings]
+
+
+def journal_error(ws, names):
+    """Raise the BearingError of the first flagged journal of a forces workspace
+    (:class:`tgear.kernels.forces.ForcesWorkspace` or its twin: the status of a
+    journal touching the clearance circle), as :class:`BearingBatch` words it."""
+    m, nb, nm = ws.m, ws.n_b, ws.n_mesh
+    states = np.concatenate([ws.x[:, nm:].reshape(m, nb, 2), ws.v[:, nm:].reshape(m, nb, 2),
+                             (ws.omega[:, None] * ws.spins)[:, :, None]], axis=2).transpose(1, 0, 2)
+    res = np.concatenate([ws.film, -ws.J.reshape(m, nb, 8), ws.status_b[:, :, None]],
+                         axis=2).transpose(1, 0, 2)
+    _raise_with(res, states, ws.params, names, tilted=False)
 
 
 def _raise_with(res, states, params, names, tilted):

@@ -382,25 +382,24 @@ def _step_budget(setup, repeats) -> dict:
     nm = _integrator(s, s.dt, 1e-7, clearance, forces.basis)
     U = s.U0.copy()
     xs, vs = U[s.nl_dofs], np.zeros(len(s.nl_dofs))
-    n_m = len(s.mesh_pos)
-    f, jx, jv = forces(xs, vs, 0.0)
+    f, tangent = forces(xs, vs, 0.0)
+    jx, jv = tangent()
+    lin = nm._factorise(jx, jv)
     rhs = np.random.default_rng(0).standard_normal(nm.n)
     out = {
         "forces_call": _timeit(lambda: forces(xs, vs, 1e-4), repeats),
-        "mesh_evaluate": _timeit(lambda: s.model.mesh.evaluate(xs[:n_m], 0.3, backend=s.backend),
-                                 repeats),
-        # the Newton matrix: factorise I_r + G D (Woodbury) and solve once
-        "newton_dense_solve": _timeit(lambda: nm._newton_solve(nm._factorise(jx, jv), f),
-                                      repeats),
-        "newton_residual": _timeit(lambda: xs - xs + nm.Y @ f, repeats),
+        "forces_launch": _timeit(forces.ws.launch, repeats),
+        "tangent": _timeit(tangent, repeats),
+        # the Newton matrix: the LU of I_r + G D (Woodbury), Y U D, Y U D_v
+        "newton_factorise": _timeit(lambda: nm._factorise(jx, jv), repeats),
+        "newton_solve": _timeit(lambda: nm._newton_solve(lin, f), repeats),
+        "newton_residual": _timeit(lambda: np.abs(xs - xs + nm.Y @ f).max(), repeats),
         "linear_solve_and_matvecs": _timeit(lambda: nm._x_lin(s.external_force(1e-4), rhs, rhs),
                                             repeats),
         "condensed_update": _timeit(lambda: rhs - nm.Z @ f, repeats),
         "record": _timeit(lambda: s.transmission_error(U), repeats),
         "external_force": _timeit(lambda: s.external_force(1e-4), repeats),
     }
-    if forces.batch is not None:
-        out["bearing_evaluate"] = _timeit(lambda: forces.batch.evaluate(forces.states), repeats)
     return {k: v * 1e6 for k, v in out.items()}
 
 
@@ -408,24 +407,22 @@ def _step_budget(setup, repeats) -> dict:
 def _instrument():
     """Accumulate wall time in the parts of a step while the block runs.
 
-    Wraps (then restores) ``_Forces.__call__`` (all nonlinear forces),
-    ``GearMesh.evaluate`` and ``MeshWorkspace.evaluate`` (mesh kernel and its
-    Python wrapper), ``BearingBatch.evaluate`` (bearing kernel),
-    ``CondensedNewmark._factorise`` (the Newton factorisations: Woodbury
-    I_r + G D and its LU), ``CondensedNewmark._newton_solve`` (the solves with
-    them) and ``DynamicSetup.transmission_error`` (the recording). About 0.5 µs
-    per wrapped call.
+    Wraps (then restores) ``_Forces.__call__`` (all nonlinear forces), the
+    launch of the forces kernel or its twin (``ForcesWorkspace.launch``),
+    ``_Forces.tangent`` (the reduced tangents, built when Newton factorises),
+    ``CondensedNewmark._factorise`` (the LU of I_r + G D: Woodbury) and
+    ``DynamicSetup.transmission_error`` (the recording). About 0.5 µs per
+    wrapped call.
     """
-    from . import bearing, dynamics, integrator, mesh
-    from .kernels import mesh as kernel_mesh
-    from .reference import mesh as twin_mesh
+    from . import dynamics, integrator
+    from .kernels import forces as kernel_forces
+    from .reference import forces as twin_forces
     acc = {}
-    patches = [(dynamics._Forces, "__call__", "forces"), (mesh.GearMesh, "evaluate", "mesh_evaluate"),
-               (kernel_mesh.MeshWorkspace, "evaluate", "mesh_evaluate"),
-               (twin_mesh.MeshWorkspace, "evaluate", "mesh_evaluate"),
-               (bearing.BearingBatch, "evaluate", "bearing_evaluate"),
-               (integrator.CondensedNewmark, "_factorise", "newton_dense_solve"),
-               (integrator.CondensedNewmark, "_newton_solve", "lu_solve"),
+    patches = [(dynamics._Forces, "__call__", "forces"),
+               (kernel_forces.ForcesWorkspace, "launch", "forces_launch"),
+               (twin_forces.ForcesWorkspace, "launch", "forces_launch"),
+               (dynamics._Forces, "tangent", "tangent"),
+               (integrator.CondensedNewmark, "_factorise", "newton_factorise"),
                (dynamics.DynamicSetup, "transmission_error", "record_transmission_error")]
     saved = [(obj, attr, getattr(obj, attr)) for obj, attr, _ in patches]
 
@@ -449,16 +446,21 @@ def _instrument():
             setattr(obj, attr, fn)
 
 
+BREAKDOWN_PARTS = ("forces_launch", "forces_python", "tangent", "newton_factorise",
+                   "record_transmission_error", "driver_and_matvecs")
+
+
 def _breakdown(setup, n_steps) -> dict:
     """µs per step in each part of a run of ``n_steps`` steps (:func:`_instrument`);
-    ``forces_python`` = forces − mesh − bearing, ``driver_and_matvecs`` = the rest
-    (predictors, dense matvecs with M, C, Z and Y, Newton bookkeeping, recording
-    buffers)."""
+    ``forces_python`` = forces − the launch, ``newton_factorise`` without the
+    tangent it calls, ``driver_and_matvecs`` = the rest (predictors, dense matvecs
+    with the step matrices, Z and Y, Newton bookkeeping, recording buffers)."""
     with _instrument() as acc:
         wall, traj = _run_steps(setup, n_steps)
     out = {k: v / traj.steps * 1e6 for k, v in acc.items()}
-    out["forces_python"] = out["forces"] - out["mesh_evaluate"] - out["bearing_evaluate"]
-    inner = out["forces"] + out["newton_dense_solve"] + out["lu_solve"] \
+    out["forces_python"] = out["forces"] - out["forces_launch"]
+    out["newton_factorise"] -= out["tangent"]
+    inner = out["forces"] + out["tangent"] + out["newton_factorise"] \
         + out["record_transmission_error"]
     out["driver_and_matvecs"] = wall / traj.steps * 1e6 - inner
     out["total"] = wall / traj.steps * 1e6
@@ -471,8 +473,9 @@ def profile_step(config="paper_spur", bearing_model="nonlinear", backend="taichi
     the top entries by own time, own time per layer (:func:`_layer`), a run with
     the step's parts timed by light wrappers (``breakdown_us_per_step``,
     :func:`_breakdown`), and the parts timed one by one in loops at the static
-    state (``budget_us``) with the estimate
-    ``linear + iterations × (forces + Newton solve + residual) + record + loads``."""
+    state (``budget_us``) with the estimate ``linear + update + record + loads +
+    first iterate + evaluations × (forces + residual) + (evaluations − 1) ×
+    (tangent + factorisation + solve)``."""
     from .dynamics import setup_dynamics
     model = _model(config)
     speed = float(model.config.operating.speed)
@@ -500,9 +503,14 @@ def profile_step(config="paper_spur", bearing_model="nonlinear", backend="taichi
                         "tottime_us_per_step": v[2] / traj.steps * 1e6})
     breakdown = _breakdown(s, n_steps)
     budget = _step_budget(s, repeats)
-    per_iter = budget["forces_call"] + budget["newton_dense_solve"] + budget["newton_residual"]
+    # a step: the linear part, the first iterate (about one Newton solve), per
+    # evaluation the forces and the residual, per factorisation (one fewer than
+    # the evaluations) the tangent, N and a solve
+    per_eval = budget["forces_call"] + budget["newton_residual"]
+    per_factor = budget["tangent"] + budget["newton_factorise"] + budget["newton_solve"]
     estimate = (budget["linear_solve_and_matvecs"] + budget["condensed_update"]
-                + budget["record"] + budget["external_force"] + iters * per_iter)
+                + budget["record"] + budget["external_force"] + budget["newton_solve"]
+                + iters * per_eval + max(iters - 1.0, 0.0) * per_factor)
     return {"config": config, "bearing_model": bearing_model, "backend": backend,
             "speed_rpm": speed, "steps": int(traj.steps),
             "newton_iterations_per_step": iters,
@@ -793,8 +801,7 @@ def format_report(result: dict) -> str:
         b = p["breakdown_us_per_step"]
         lines += ["", f"Breakdown of a run (light wrappers, µs per step; total {b['total']:.0f}):", "",
                   "| part | µs/step |", "| --- | ---: |"]
-        for key in ("mesh_evaluate", "bearing_evaluate", "forces_python", "newton_dense_solve",
-                    "lu_solve", "record_transmission_error", "driver_and_matvecs"):
+        for key in BREAKDOWN_PARTS:
             lines.append(f"| {key} | {b[key]:.0f} |")
         lines += ["", "Budget (µs per call, unprofiled): "
                   + ", ".join(f"{k} {v:.1f}" for k, v in p["budget_us"].items())

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .bearing import BearingBatch, BearingError
+from .bearing import BearingBatch, BearingError, journal_error
 from .integrator import CondensedNewmark, NewtonFailure
 from .linearise import linear_system
 from .loads import Imbalance, brake_dof, static_loads
@@ -347,42 +347,53 @@ def tangent_basis(s: DynamicSetup) -> tuple:
     return Q, U
 
 
+def forces_workspace(mesh, sites, backend, m=1):
+    """The nonlinear forces of m states in one launch (:mod:`tgear.kernels.forces`,
+    or its NumPy twin): the mesh (None: a linear mesh) and the short bearings of
+    the bearing sites ``sites`` (empty: linear bearings)."""
+    if backend == "taichi":
+        from .kernels.forces import ForcesWorkspace
+    else:
+        from .reference.forces import ForcesWorkspace
+    return ForcesWorkspace(mesh, [b.bearing for b in sites], [b.spin for b in sites], m)
+
+
 class _Forces:
     """f_S(x_S, v_S, t) of the condensed Newton: mesh + nonlinear bearings.
 
-    The tangents are returned reduced (``CondensedNewmark(basis=)``): with
-    U = diag(Q, I) (Q the mesh's tangent basis, :meth:`GearMesh.tangent_basis`;
-    the identity on the journals' rows), J_x = U D_x Uᵀ and J_v = U D_v Uᵀ, D_x
-    holding Qᵀ K_M Q (:meth:`GearMesh.reduced_tangent`) and the journals' 2 × 2
-    stiffness blocks, D_v their damping blocks.
+    A call is one launch of :mod:`tgear.kernels.forces` (mesh and short bearings;
+    finite-length bearings, when the model has any, through their own batch) and
+    returns (f, tangent): ``tangent()`` builds the reduced tangents (D_x, D_v or
+    None) of that evaluation, only when Newton factorises
+    (``CondensedNewmark(basis=)``): with U = diag(Q, I) (Q the mesh's tangent
+    basis, :meth:`GearMesh.tangent_basis`; the identity on the journals' rows),
+    J_x = U D_x Uᵀ and J_v = U D_v Uᵀ, D_x holding Qᵀ K_M Q
+    (:meth:`GearMesh.tangent_from_sums` of the kernel's slice sums) and the
+    journals' 2 × 2 stiffness blocks, D_v their damping blocks.
 
-    Keeps the last mesh state (total force, force per line, contact loss) and
-    film forces for recording.
-
-    The mesh force is affine in q at a fixed θ1 while no contact point changes
-    state (f = k Δ on the active points, Δ affine in q): a call at the same time
-    as the last mesh evaluation whose Δ = Δ_0 + A Δq + ξ B Δq leaves every point
-    of the zone on its side of 0 continues that evaluation exactly,
-    f = f_0 + K_M (q − q_0), instead of launching the mesh kernel again (the
-    Newton iterations after the first of a step, where only the bearings are
-    nonlinear). Any other call evaluates the kernel.
+    The last evaluation's mesh force, force per line, contact loss and film
+    forces are kept for recording. The returned arrays are reused by the next
+    call.
     """
 
     def __init__(self, s: DynamicSetup):
+        from .finite_bearing import FiniteBearing
         self.s = s
         self.n = len(s.nl_dofs)
         self.nm = len(s.mesh_pos)
         self.mesh = s.model.mesh if s.mesh_model == "nonlinear" else None
-        self.batch = (bearing_batch([b.bearing for b in s.model.bearings], s.backend)
-                      if s.bearing_model == "nonlinear" else None)
-        nb = len(s.model.bearings)
-        self.states = np.zeros((nb, 1, 5))
-        self.states[:, 0, 4] = [b.spin * s.omega1 for b in s.model.bearings]
-        self.mesh_force = 0.0
-        self.line_force = np.zeros(s.model.mesh.n_lines if s.mesh_model == "nonlinear" else 0)
-        self.loss = 0.0
-        self.film = np.zeros((nb, 2))
-        self.f = np.zeros(self.n)
+        sites = list(s.model.bearings) if s.bearing_model == "nonlinear" else []
+        finite = any(isinstance(b.bearing, FiniteBearing) for b in sites)
+        self.names = [b.name for b in sites]
+        self.ws = forces_workspace(self.mesh, [] if finite else sites, s.backend)
+        self.ws.omega[0] = s.omega1
+        # finite-length bearings (rare): every journal through bearing_batch
+        self.batch = bearing_batch([b.bearing for b in sites], s.backend) if finite else None
+        self.states = np.zeros((len(sites), 1, 5))
+        self.states[:, 0, 4] = [b.spin * s.omega1 for b in sites]
+        self.f = self.ws.f[0] if self.batch is None else np.zeros(self.n)
+        self._film = np.zeros((len(s.model.bearings), 2))
+        self._jb = self.ws.J[0] if self.batch is None else np.zeros((len(sites), 2, 4))
         self.Q, self.basis = tangent_basis(s)
         rm = self.Q.shape[1]
         nj = self.n - self.nm                      # the journals' rows
@@ -394,73 +405,64 @@ class _Forces:
         self._rows = a + np.arange(2)[None, :, None]
         self._cols = a + np.arange(2)[None, None, :]
         self._rm = rm
-        self._base = None  # the last mesh evaluation (see _mesh)
-        self._line_force0 = self.line_force   # its force per line
-        self._xi_cache = None                 # (θ1, ξ of every point)
-        if self.mesh is not None:
-            from .kernels import mesh as kernel
-            from .reference import mesh as twin
-            self._ws = (kernel if s.backend == "taichi" else twin).MeshWorkspace(self.mesh,
-                                                                                  need_K=False)
-            self._spur = self.mesh.spur
 
     def __call__(self, xs, vs, t):
-        """Forces on the nonlinear DOFs (the mesh block [0, n_m), then 2 per journal)
-        and the reduced tangents (f, D_x, D_v or None).
-
-        The returned arrays are reused by the next call."""
-        f = self.f
-        dv = None
-        nm = self.nm
-        if self.mesh is not None:
-            self._mesh(xs[:nm], self.s.omega1 * t)
+        """(f, tangent) at (x_S, v_S, t) (class docstring)."""
+        ws = self.ws
+        ws.theta[0] = self.s.omega1 * t
+        if self.batch is None:
+            ws.x[0] = xs
+            ws.v[0] = vs
+        else:
+            ws.x[0] = xs[:self.nm]
+        ws.launch()
+        if ws.status[0] != 0.0:
+            journal_error(ws, self.names)
         if self.batch is not None:
-            nb = len(self.film)
-            self.states[:, 0, 0:2] = xs[nm:].reshape(nb, 2)
-            self.states[:, 0, 2:4] = vs[nm:].reshape(nb, 2)
-            F, J = self.batch.evaluate(self.states)
-            dv = self.dv
-            f[nm:] = -F[:, 0, :].ravel()
-            self.dx[self._rows, self._cols] = -J[:, 0, :, :2]
-            dv[self._rows, self._cols] = -J[:, 0, :, 2:]
-            self.film = F[:, 0, :].copy()
-        return f, self.dx, dv
+            self._finite(xs, vs)
+        return self.f, self.tangent
 
-    def _mesh(self, q, theta):
-        """Mesh block of f and D_x at (q, θ1): the continuation of the last
-        evaluation if exact (class docstring), else the kernel."""
-        base = self._base
+    def _finite(self, xs, vs):
+        """The journals through the bearing batch (finite-length bearings)."""
+        nm, nb = self.nm, len(self.states)
+        self.f[:nm] = self.ws.f[0]
+        self.states[:, 0, 0:2] = xs[nm:].reshape(nb, 2)
+        self.states[:, 0, 2:4] = vs[nm:].reshape(nb, 2)
+        F, J = self.batch.evaluate(self.states)
+        self.f[nm:] = -F[:, 0, :].ravel()
+        self._jb[:] = -J[:, 0]
+        self._film = F[:, 0, :].copy()
+
+    def tangent(self):
+        """(D_x, D_v or None) of the last evaluation (reused arrays)."""
         rm = self._rm
-        if base is not None and base[0] == theta:
-            _, q0, st, active, zone = base
-            dq = q - q0
-            dd = self.mesh.A @ dq
-            if not self._spur:
-                dd = dd + self._xi(theta) * (self.mesh.B @ dq)
-            if np.array_equal(zone & (st.delta + dd > 0.0), active):
-                df = np.where(active, st.stiffness * dd, 0.0)
-                self.f[:self.nm] = st.gen_force + self.Q @ (self.dx[:rm, :rm] @ (self.Q.T @ dq))
-                self.mesh_force = float(st.total_force) + float(df.sum())
-                self.line_force = self._line_force0 + df.sum(axis=-1)
-                return
-        st = self._ws.evaluate(q, theta)
-        zone = st.stiffness > 0
-        active = zone & (st.delta > 0)
-        self.f[:self.nm] = st.gen_force
-        self.dx[:rm, :rm] = self.mesh.reduced_tangent(
-            st.stiffness, active, None if self._spur else self._xi(theta))
-        self.mesh_force = float(st.total_force)
-        self._line_force0 = st.force.sum(axis=-1)
-        self.line_force = self._line_force0
-        n_zone = np.count_nonzero(zone)
-        self.loss = float((n_zone - np.count_nonzero(active)) / max(n_zone, 1))
-        self._base = (theta, q.copy(), st, active, zone)
+        if self.mesh is not None:
+            self.dx[:rm, :rm] = self.mesh.tangent_from_sums(self.ws.mesh_ws.slice_sums[0])
+        if not len(self._jb):
+            return self.dx, None
+        self.dx[self._rows, self._cols] = self._jb[:, :, :2]
+        self.dv[self._rows, self._cols] = self._jb[:, :, 2:]
+        return self.dx, self.dv
 
-    def _xi(self, theta):
-        cached = self._xi_cache
-        if cached is None or cached[0] != theta:
-            cached = self._xi_cache = (theta, self.mesh.xi(theta))
-        return cached[1]
+    @property
+    def mesh_force(self) -> float:
+        return float(self.ws.mesh_ws.total_force[0]) if self.mesh is not None else 0.0
+
+    @property
+    def line_force(self) -> np.ndarray:
+        return self.ws.mesh_ws.line_force[0] if self.mesh is not None else np.zeros(0)
+
+    @property
+    def loss(self) -> float:
+        """Share of the zone's points out of contact (1: loss of mesh)."""
+        if self.mesh is None:
+            return 0.0
+        n_zone, n_active = self.ws.mesh_ws.counts[0]
+        return float((n_zone - n_active) / max(n_zone, 1.0))
+
+    @property
+    def film(self) -> np.ndarray:
+        return self._film if self.batch is not None or not self.ws.n_b else self.ws.film[0]
 
 
 class _MixedBatch:
@@ -650,7 +652,7 @@ def run_dynamics(s: DynamicSetup, *, record_revolutions=None, max_transient_revo
         U, V = (np.array(a, dtype=float) for a in initial)
     t = 0.0
     F0 = s.external_force(0.0)
-    fs0, _, _ = forces(U[s.nl_dofs], V[s.nl_dofs], 0.0)
+    fs0, _ = forces(U[s.nl_dofs], V[s.nl_dofs], 0.0)
     A = integ[_dt_key(s, s.dt)].initial_acceleration(U, V, F0, fs0)
     static_force = s.static.mesh_force
     steps = 0
@@ -797,7 +799,7 @@ def _integrator(s: DynamicSetup, dt, tol, scale, basis) -> CondensedNewmark:
     """The condensed Newmark integrator of a step length, its reference load the
     constant loads (F(t) differs from them at the imbalance DOFs only)."""
     nm = CondensedNewmark(s.M, s.C, s.K, s.nl_dofs, dt, tol=tol, scale=scale, basis=basis)
-    nm.set_reference_load(s.F_const)
+    nm.set_reference_load(s.F_const, s.unbalance.dofs if s.imbalance else ())
     return nm
 
 
@@ -840,7 +842,7 @@ def _restart_acceleration(s, forces, U, V, t_eval):
     """a = M⁻¹ (F_ext − C v − K u − P f_S(u, v)) with the forces evaluated at t_eval."""
     F = s.external_force(t_eval) - s.C @ V - s.K @ U
     if len(s.nl_dofs):
-        fs, _, _ = forces(U[s.nl_dofs], V[s.nl_dofs], t_eval)
+        fs, _ = forces(U[s.nl_dofs], V[s.nl_dofs], t_eval)
         F[s.nl_dofs] -= fs
     return s.inverse_mass() @ F
 

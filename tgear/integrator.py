@@ -39,7 +39,9 @@ from scipy.linalg.lapack import dgetrf as _getrf, dgetrs as _getrs
 
 __all__ = ["CondensedNewmark", "NewtonFailure", "StepInfo"]
 
-# f_S(x_S, v_S, t) -> (force (s,), J_x (s, s), J_v (s, s) or None)
+# f_S(x_S, v_S, t) -> (force (s,), J_x (s, s), J_v (s, s) or None), or
+# (force, tangent) with tangent() -> (J_x, J_v): the tangents built only when
+# Newton factorises (the solver's forces, tgear.dynamics._Forces)
 NonlinearForce = Callable[[np.ndarray, np.ndarray, float], tuple]
 
 
@@ -75,14 +77,17 @@ class StepInfo:
 @dataclass(frozen=True)
 class _Linearisation:
     """f_S about a step's solution: x (the state returned, a token for the next
-    step), f_S there, the tangent J = J_x + c1 J_v and J_v of the last factorised
-    Newton iteration and the LU factors of I + Y J."""
+    step), f_S there and Y f_S, and of the last factorised Newton iteration
+    (J = J_x + c1 J_v) the LU factors of the Newton matrix and the products
+    YJ = Y U D and YJv = Y U D_v with the reduced tangents (with a basis U: the
+    Woodbury form; without one, Y J and Y J_v)."""
 
     x: np.ndarray | None
     f: np.ndarray | None
-    jac: np.ndarray
-    jv: np.ndarray | None
+    yf: np.ndarray | None
     lu: tuple
+    YJ: np.ndarray
+    YJv: np.ndarray | None
 
 
 class CondensedNewmark:
@@ -122,6 +127,7 @@ class CondensedNewmark:
         self.evaluations = 0   # force evaluations of the Newton iterations so far
         self.U = None if basis is None else np.asarray(basis, float)
         self._F_ref = None
+        self._load_dofs = None
         self._factor(self.dt)
 
     def _factor(self, dt):
@@ -139,9 +145,12 @@ class CondensedNewmark:
             # three (M, C, A⁻¹); A⁻¹F from the reference load's A⁻¹F_ref plus the
             # columns where F differs from it (set_reference_load)
             self._Ainv = Ainv
-            self._P = Ainv @ (self.c0 * self.M + self.c1 * self.C)
-            self._Q = -(Ainv @ self.C)
-            self._AF_ref = None if self._F_ref is None else Ainv @ self._F_ref
+            n = self.n
+            self._PQ = np.empty((n, 2 * n))
+            self._PQ[:, :n] = Ainv @ (self.c0 * self.M + self.c1 * self.C)
+            self._PQ[:, n:] = -(Ainv @ self.C)
+            self._xv = np.empty(2 * n)
+            self._set_load_columns()
         else:
             self.solve = spla.splu(sp.csc_matrix(A)).solve
         P = np.zeros((self.n, len(self.nl)))
@@ -151,25 +160,44 @@ class CondensedNewmark:
         if self.U is not None:
             self.YU = self.Y @ self.U
             self.G = self.U.T @ self.YU
+            self._Ut = np.ascontiguousarray(self.U.T)
         # the Newton system's matrix is I + YJ (s × s), or I_r + GD with a basis
         self._eye = np.eye(len(self.nl) if self.U is None else self.U.shape[1])
 
-    def set_reference_load(self, F_ref):
+    def set_reference_load(self, F_ref, dofs=None):
         """Declare the load that most of F(t) is (the constant loads; the imbalance
         then changes a few DOFs): the dense step computes A⁻¹F as A⁻¹F_ref plus
-        the columns of A⁻¹ where F differs from F_ref. Results equal the plain
-        product to rounding."""
+        the columns of A⁻¹ where F differs from F_ref. ``dofs``: the only DOFs
+        where the caller's F(t) can differ from F_ref (their columns are kept);
+        None: found at each step. Results equal the plain product to rounding."""
         self._F_ref = np.array(F_ref, float)
+        self._load_dofs = None if dofs is None else np.asarray(dofs, int)
         if self.dense:
-            self._AF_ref = self._Ainv @ self._F_ref
+            self._set_load_columns()
+
+    def _set_load_columns(self):
+        if self._F_ref is None:
+            self._AF_ref = None
+            return
+        self._AF_ref = self._Ainv @ self._F_ref
+        if self._load_dofs is not None:
+            self._A_load = np.ascontiguousarray(self._Ainv[:, self._load_dofs])
+            self._F_ref_load = self._F_ref[self._load_dofs]
 
     def _x_lin(self, F_new, xt, vt):
         """x_lin = A⁻¹(F + M c0 x̃ + C (c1 x̃ − ṽ)), the step's linear solution."""
         if not self.dense:
             return self.solve(F_new + self.M @ (self.c0 * xt) + self.C @ (self.c1 * xt - vt))
-        x = self._P @ xt + self._Q @ vt
+        n, xv = self.n, self._xv
+        xv[:n] = xt
+        xv[n:] = vt
+        x = self._PQ @ xv
         if self._AF_ref is None:
             return x + self._Ainv @ F_new
+        if self._load_dofs is not None:
+            x += self._AF_ref
+            x += self._A_load @ (F_new[self._load_dofs] - self._F_ref_load)
+            return x
         d = F_new - self._F_ref
         nz = np.flatnonzero(d)
         if len(nz) > 16:
@@ -205,17 +233,17 @@ class CondensedNewmark:
             if last is not None and x is last.x:
                 start = self._predict(last, xs_lin, xt_s, vt_s, x[nl], v[nl])
                 try:
-                    xs, fs, it, res, lin = self._newton(xs_lin, xt_s, vt_s, t_new, f_S, start)
+                    xs, fs, yf, it, res, lin = self._newton(xs_lin, xt_s, vt_s, t_new, f_S, start)
                 except Exception:
                     # a prediction never fails a step that the Newmark start solves
-                    xs, fs, it, res, lin = self._newton(xs_lin, xt_s, vt_s, t_new, f_S, xt_s)
+                    xs, fs, yf, it, res, lin = self._newton(xs_lin, xt_s, vt_s, t_new, f_S, xt_s)
             else:
-                xs, fs, it, res, lin = self._newton(xs_lin, xt_s, vt_s, t_new, f_S, xt_s)
+                xs, fs, yf, it, res, lin = self._newton(xs_lin, xt_s, vt_s, t_new, f_S, xt_s)
             xn = x_lin - self.Z @ fs
             xn[nl] = xs
             lin = lin or last
             if lin is not None:
-                self._last = _Linearisation(xn, fs.copy(), lin.jac, lin.jv, lin.lu)
+                self._last = _Linearisation(xn, fs.copy(), yf, lin.lu, lin.YJ, lin.YJv)
         an = self.c0 * (xn - xt)
         vn = vt + g * dt * an
         self.evaluations += it
@@ -224,57 +252,66 @@ class CondensedNewmark:
     def _predict(self, last, xs_lin, xt_s, vt_s, x_s, v_s):
         """The first Newton iterate: g = 0 with f_S linearised at the last solution
         (x_n, v_n, f_n):  f ≈ f_n + J_x (x − x_n) + J_v (v − v_n),  v = ṽ + c1 (x − x̃),
-        i.e. (I + Y J) x = x_S,lin − Y (f_n − J x_n + J_v (ṽ − c1 x̃ + c1 x_n − v_n)),
+        i.e. (I + Y J) x = x_S,lin − Y f_n + Y J x_n − Y J_v (ṽ − c1 x̃ + c1 x_n − v_n),
         J = J_x + c1 J_v (the last factorised Newton tangent)."""
-        r = last.f - self._tangent_apply(last.jac, x_s)
-        if last.jv is not None:
-            r += self._tangent_apply(last.jv, vt_s - v_s + self.c1 * (x_s - xt_s))
-        return self._newton_solve(last, xs_lin - self.Y @ r)
+        r = xs_lin - last.yf
+        r += self._apply(last.YJ, x_s)
+        if last.YJv is not None:
+            r -= self._apply(last.YJv, vt_s - v_s + self.c1 * (x_s - xt_s))
+        return self._newton_solve(last, r)
 
-    def _tangent_apply(self, jac, x):
-        """J x for a full (s × s) or reduced (r × r, J = U D Uᵀ) tangent."""
-        return jac @ x if self.U is None else self.U @ (jac @ (self.U.T @ x))
+    def _apply(self, yj, x):
+        """Y J x from the product Y U D (r columns) or Y J (no basis)."""
+        return yj @ x if self.U is None else yj @ (self._Ut @ x)
 
     def _newton_solve(self, lin, v):
-        """(I + Y J)⁻¹ v with the factors of ``lin`` (full LU, or Woodbury)."""
+        """(I + Y J)⁻¹ v with the factors of ``lin``: the LU of I + Y J, or with a
+        basis Woodbury, v − Y U D (I_r + G D)⁻¹ Uᵀ v."""
         if self.U is None:
             return _lu_solve(lin.lu, v)
-        w = _lu_solve(lin.lu, self.U.T @ v)
-        return v - self.YU @ (lin.jac @ w)
+        return v - lin.YJ @ _lu_solve(lin.lu, self._Ut @ v)
 
     def _factorise(self, jx, jv):
-        """The _Linearisation (J = J_x + c1 J_v and the factors of I + Y J)."""
-        jac = jx.copy() if jv is None else jx + self.c1 * jv
+        """The _Linearisation of the tangent (J_x, J_v), J = J_x + c1 J_v: the LU of
+        I + Y J, or with a basis (J = U D Uᵀ) of I_r + G D (one r × r LU:
+        Woodbury), and Y U D, Y U D_v (or Y J, Y J_v)."""
+        jac = jx if jv is None else jx + self.c1 * jv
+        Y = self.Y if self.U is None else self.YU
         lu = _lu_factor(self._eye + (self.Y if self.U is None else self.G) @ jac)
-        return _Linearisation(None, None, jac, None if jv is None else jv.copy(), lu)
+        return _Linearisation(None, None, None, lu, Y @ jac, None if jv is None else Y @ jv)
 
     def _newton(self, xs_lin, xt_s, vt_s, t, f_S, start):
         """Newton on g(x_S) = x_S − x_S,lin + Y f_S = 0 from ``start``; g is in
         metres, so the convergence bound is ``tol * scale`` on max |g| (the
-        increment follows). Returns (x_S, f_S, evaluations, residual, the
+        increment follows). Returns (x_S, f_S, Y f_S, evaluations, residual, the
         _Linearisation of the last factorised iteration or None)."""
         xs = start
         bound = self.tol * self.scale
-        res = np.zeros_like(xs)
-        best = (np.inf, None, None)
+        res = None
+        best = (np.inf, None, None, None)
         lin = None
         for it in range(1, self.max_iter + 1):
             vs = vt_s + self.c1 * (xs - xt_s)
-            fs, jx, jv = f_S(xs, vs, t)
-            res = xs - xs_lin + self.Y @ fs
-            err = float(np.max(np.abs(res)))
+            fs, *tangent = f_S(xs, vs, t)
+            yf = self.Y @ fs
+            res = xs - xs_lin
+            res += yf
+            err = float(np.abs(res).max())
             if err < bound:
-                return xs, fs, it, err, lin
+                return xs, fs, yf, it, err, lin
             if not np.isfinite(err):
                 break
             if err < best[0]:
-                best = (err, xs.copy(), fs.copy())
-            lin = self._factorise(jx, jv)
+                best = (err, xs.copy(), fs.copy(), yf)
+            lin = self._factorise(*(tangent[0]() if len(tangent) == 1 else tangent))
             xs = xs - self._newton_solve(lin, res)
         # A contact point sitting at Δ ≈ 0 can make the semi-smooth iteration cycle
         # between two active sets whose residuals are both tiny: accept the best
         # iterate when it is within 1e3 of the bound (1e-4 of the scale by default).
         if best[0] < 1e3 * bound:
-            return best[1], best[2], self.max_iter, best[0], lin
-        worst = int(self.nl[int(np.nanargmax(np.abs(res)))]) if np.any(np.isfinite(res)) else -1
-        raise NewtonFailure(t, float(np.max(np.abs(res))), worst, self.max_iter)
+            return best[1], best[2], best[3], self.max_iter, best[0], lin
+        worst = -1
+        if res is not None and np.any(np.isfinite(res)):
+            worst = int(self.nl[int(np.nanargmax(np.abs(res)))])
+        err = float(np.max(np.abs(res))) if res is not None else float("nan")
+        raise NewtonFailure(t, err, worst, self.max_iter)

@@ -12,6 +12,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .model import Model
@@ -91,10 +93,15 @@ class Imbalance:
                              np.radians(phase), w))
         self.rows = rows   # (DOF of F_x, DOF of F_y, m e Ω², phase at t = 0, Ω)
 
+    @property
+    def dofs(self) -> list:
+        """The DOFs the imbalance loads (F_x, F_y of each body centre)."""
+        return [d for ix, iy, *_ in self.rows for d in (ix, iy)]
+
     def add_to(self, F: np.ndarray, t: float) -> np.ndarray:
         for ix, iy, amp, phase, w in self.rows:
-            F[ix] += amp * np.cos(phase + w * t)
-            F[iy] += amp * np.sin(phase + w * t)
+            F[ix] += amp * math.cos(phase + w * t)
+            F[iy] += amp * math.sin(phase + w * t)
         return F
 
     def remapped(self, index) -> "Imbalance":

@@ -241,20 +241,54 @@ class GearMesh:
     def reduced_tangent(self, stiffness, active, xi=None) -> np.ndarray:
         """D (…, r, r) with K_M = Q D Qᵀ (:meth:`tangent_basis`) from the point
         stiffnesses and contact states (…, n_k, n_s) of an evaluation:
+        :meth:`tangent_from_sums` of :meth:`slice_sums`. ``xi`` (…, n_k, n_s) is
+        needed when B ≠ 0 (helical)."""
+        return self.tangent_from_sums(self.slice_sums(stiffness, active, xi))
+
+    def slice_sums(self, stiffness, active, xi=None) -> np.ndarray:
+        """S (…, 3, n_s): S_p,j = Σ_k k_kj ξ_kj^p over the active points of slice j
+        (p = 0, 1, 2; S1 = S2 = 0 when ``xi`` is None, the spur case)."""
+        ka = np.where(active, stiffness, 0.0)
+        S = np.zeros(ka.shape[:-2] + (3, ka.shape[-1]))
+        S[..., 0, :] = ka.sum(axis=-2)
+        if xi is not None:
+            S[..., 1, :], S[..., 2, :] = (ka * xi).sum(axis=-2), (ka * xi * xi).sum(axis=-2)
+        return S
+
+    def tangent_from_sums(self, S) -> np.ndarray:
+        """D (…, r, r) from the slice sums S (…, 3, n_s) (:meth:`slice_sums`, or the
+        kernels' outputs):
 
             D = Ãᵀ diag(S0) Ã + Ãᵀ diag(S1) B̃ + B̃ᵀ diag(S1) Ã + B̃ᵀ diag(S2) B̃,
 
-        Ã = A Q, B̃ = B Q, S_p,j = Σ_k k_kj ξ_kj^p over the active points of slice j
-        (the tangent of f = k max(Δ, 0) with Δ affine in q, paper eq. P1).
-        ``xi`` (…, n_k, n_s) is needed when B ≠ 0 (helical)."""
-        _, At, Bt = self.tangent_basis()
-        ka = np.where(active, stiffness, 0.0)
-        D = (At.T * ka.sum(axis=-2)[..., None, :]) @ At
-        if not self.spur:
-            S1, S2 = (ka * xi).sum(axis=-2), (ka * xi * xi).sum(axis=-2)
-            cross = (At.T * S1[..., None, :]) @ Bt
-            D = D + cross + np.swapaxes(cross, -1, -2) + (Bt.T * S2[..., None, :]) @ Bt
-        return D
+        Ã = A Q, B̃ = B Q (the tangent of f = k max(Δ, 0) with Δ affine in q,
+        paper eq. P1); the S1, S2 terms vanish for a spur mesh (B = 0). D is
+        linear in S: one product with the per-slice outer products
+        (:meth:`_slice_products`)."""
+        S = np.asarray(S)
+        r = self.tangent_basis()[0].shape[1]
+        if self.spur:
+            flat = S[..., 0, :] @ self._slice_products()
+        else:
+            flat = S.reshape(S.shape[:-2] + (-1,)) @ self._slice_products()
+        return flat.reshape(S.shape[:-2] + (r, r))
+
+    def _slice_products(self) -> np.ndarray:
+        """(n_s, r²) rows ã_j ã_jᵀ (spur), or (3 n_s, r²) rows ã_j ã_jᵀ,
+        ã_j b̃_jᵀ + b̃_j ã_jᵀ, b̃_j b̃_jᵀ (helical), flattened. Cached."""
+        W = self._cache.get("slice_products")
+        if W is None:
+            _, At, Bt = self.tangent_basis()
+            aa = np.einsum("ji,jk->jik", At, At).reshape(len(At), -1)
+            if self.spur:
+                W = aa
+            else:
+                ab = np.einsum("ji,jk->jik", At, Bt)
+                ab = (ab + np.swapaxes(ab, 1, 2)).reshape(len(At), -1)
+                bb = np.einsum("ji,jk->jik", Bt, Bt).reshape(len(At), -1)
+                W = np.vstack([aa, ab, bb])
+            W = self._cache["slice_products"] = np.ascontiguousarray(W)
+        return W
 
     def k_len(self, xi) -> np.ndarray:
         """Stiffness per unit contact length k_len(ξ) (N/m²), linear in the table."""

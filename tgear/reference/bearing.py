@@ -35,7 +35,7 @@ __all__ = ["N_GAUSS", "force_many", "force_packed", "prepare_force_packed", "ali
            "tilted_rules", "lagrange_integration_matrix"]
 
 #: Gauss–Legendre points on the film zone (the kernel uses the same number).
-N_GAUSS = 32
+N_GAUSS = 16
 _CHUNK = 128  # states per vectorised block of the tilted twin
 
 
