@@ -21,12 +21,15 @@ io (m, n_io), per state: inputs [θ1, ω1, x_S (s), v_S (s)], outputs [f_S (s),
     −∂F/∂(x, y, ẋ, ẏ) of each journal (8 n_b, row-major 2 × 4), the film force F
     on each journal (2 n_b), the status of each journal (n_b), the state's
     status (the largest: 0 ok, 1 a journal touches the clearance circle)];
-bp (n_b, 5): [R, L, C, μ, spin] of each bearing (its journal turns at spin · ω1);
+bp (max(n_b, 1), 5): [R, L, C, μ, spin] of each bearing (its journal turns at
+    spin · ω1; one row of zeros without bearings);
 the mesh work array of a :class:`~tgear.kernels.mesh.MeshWorkspace` for m states
 (without K_M).
 
 A non-finite input gives non-finite outputs (Taichi's fast math does not promise
-a NaN test inside the kernel): the Newton residual, tested in Python, catches it.
+a NaN test inside the kernel): the callers test the sum of the journals' outputs
+(``outputs``: J, film, status) in Python (:class:`tgear.dynamics._Forces`, the
+batch's forces); a non-finite mesh block reaches the Newton residual.
 """
 
 # no `from __future__ import annotations`: Taichi reads the annotations as objects
@@ -65,6 +68,7 @@ def io_views(ws) -> None:
     ws.film = io[:, lay["film"]:lay["film"] + 2 * nb].reshape(m, nb, 2)
     ws.status_b = io[:, lay["status_b"]:lay["status_b"] + nb]
     ws.status = io[:, lay["status"]]
+    ws.outputs = io[:, lay["J"]:lay["status"]]      # the journals' J, film, status
 
 
 class ForcesWorkspace:

@@ -154,7 +154,9 @@ def _workspace(mesh, nb: int, need_K: bool) -> "MeshWorkspace":
 
 
 class MeshWorkspace:
-    """The solver's hot path: no allocation and one array argument per launch.
+    """Repeated evaluations without allocation, one array argument per launch (the
+    solver's forces kernel, :mod:`tgear.kernels.forces`, runs the same loop bodies
+    on a workspace's array).
 
     Owns the single work array of the kernel, [packed static | X (nb, 1 + n_m) |
     out (nb, n_out)] (module docstring); ``X`` and ``out`` are views into it.

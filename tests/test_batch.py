@@ -94,6 +94,20 @@ def _full(s, q):
     return U
 
 
+def test_tangent_from_sums_table_and_direct_agree(spur, helical, monkeypatch):
+    """The per-slice outer-product table and the direct products (the fallback for
+    fine grids) give the same reduced tangent."""
+    import tgear.mesh as mesh_module
+    rng = np.random.default_rng(3)
+    for model in (spur, helical):
+        S = rng.uniform(0.0, 1e8, (2, 3, model.mesh.n_slices))
+        table = model.mesh.tangent_from_sums(S)
+        monkeypatch.setattr(mesh_module, "SLICE_PRODUCTS_MAX", 0)
+        direct = model.mesh.tangent_from_sums(S)
+        monkeypatch.undo()
+        assert np.max(np.abs(table - direct)) < 1e-12 * np.max(np.abs(direct))
+
+
 def test_mesh_basis_helical(helical):
     """The helical mesh (B ≠ 0): the tangent basis spans [A; B] and reproduces K_M."""
     model = helical

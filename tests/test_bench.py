@@ -73,12 +73,19 @@ def test_step_sweep_profile(bench):
             assert r[f"{be}_run_overhead_ms"] >= 0 and positive(r[f"{be}_first_run_s"])
         assert r["speedup"] == pytest.approx(r["numpy_us_per_step"] / r["taichi_us_per_step"])
         assert r["nonlinear_dofs"] > 0 and positive(r["setup_s"])
+        assert r["steps_per_mesh"] >= 8 and r["dofs"] > r["nonlinear_dofs"]
+    full = {r["structure"]: r for r in rows if (r["model"], r["bearing_model"])
+            == ("paper_spur", "nonlinear")}
+    assert set(full) == {"full", "reduced 24 kHz"}
+    assert full["reduced 24 kHz"]["dofs"] < full["full"]["dofs"]
     sw = result["sweep"]
     assert sw["n_speeds"] == 2 and sw["failed"] == 0
     assert sw["steps_per_speed"] == sw["total_steps"] / sw["n_speeds"] > 0
     for key in ("wall_s", "s_per_speed", "us_per_speed_step", "warmup_s"):
         assert positive(sw[key]), key
-    assert set(sw["variants"]) == {"serial", "batch", "serial_reduced", "batch_reduced"}
+    assert set(sw["variants"]) == {"serial", "batch", "serial_reduced", "batch_reduced",
+                                   "batch_reduced_2_workers"}
+    assert sw["variants"]["batch_reduced_2_workers"]["workers"] == 2
     for v in sw["variants"].values():
         assert v["failed"] == 0 and positive(v["us_per_speed_step"])
         assert v["us_per_speed_step_stepping"] <= v["us_per_speed_step"]
@@ -86,6 +93,7 @@ def test_step_sweep_profile(bench):
     # the bench's short, unsettled runs (1 transient revolution) by up to ~1 %
     assert sw["variants"]["batch"]["max_rel_diff_R"] < 1e-8
     assert sw["variants"]["batch_reduced"]["max_rel_diff_R"] < 3e-2
+    assert sw["variants"]["batch_reduced_2_workers"]["max_rel_diff_R"] < 3e-2
     p = result["profile"]
     assert p["top"] and all(e["ncalls"] > 0 and e["tottime_s"] >= 0 for e in p["top"])
     assert positive(p["us_per_step_unprofiled"]) and positive(p["budget_estimate_us_per_step"])

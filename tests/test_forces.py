@@ -135,3 +135,24 @@ def test_solver_forces_tangent_is_the_twins(case):
         out[backend] = (f.copy(), dx.copy(), dv.copy())
     for a, b in zip(out["taichi"], out["numpy"]):
         assert _rel(a, b) < REL
+
+
+@pytest.mark.parametrize("backend", ["taichi", "numpy"])
+def test_non_finite_or_overflowing_journal_is_a_bearing_error(case, backend):
+    """A non-finite journal state, or a finite one whose film force overflows, is a
+    BearingError naming the bearing on both backends (the kernel cannot test for
+    NaN itself: the solver's forces test the journals' outputs)."""
+    import dataclasses
+    model, s = case
+    forces = _Forces(dataclasses.replace(s, backend=backend))
+    nm = len(s.mesh_pos)
+    xs = s.U0[s.nl_dofs].copy()
+    vs = np.zeros_like(xs)
+    name = model.bearings[0].name
+    xs[nm] = np.nan
+    with pytest.raises(BearingError, match=rf"{name!r}.*non-finite input"):
+        forces(xs, vs, 0.0)
+    xs[nm] = s.U0[s.nl_dofs][nm]
+    vs[nm] = 1e300
+    with np.errstate(all="ignore"), pytest.raises(BearingError, match=rf"{name!r}.*overflowed"):
+        forces(xs, vs, 0.0)

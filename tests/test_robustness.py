@@ -512,6 +512,22 @@ def test_gear_geometry_builds_or_raises_config_error(z1, z2, ha, x1, x2, beta):
             assert pair.contact_ratio_profile >= 1.0
 
 
+
+def test_tip_circle_inside_the_base_circle_is_a_config_error():
+    """Six teeth, a short addendum and a negative shift put the tip circle inside the
+    base circle (found by the property test above): a ConfigError naming the shift,
+    not a math domain error from ξ_A."""
+    overrides = {"gear.teeth_pinion": 6, "gear.teeth_gear": 6, "gear.addendum_coef": 0.5,
+                 "gear.profile_shift_pinion": 1.0, "gear.profile_shift_gear": -1.0,
+                 "gear.helix_angle_deg": 0.0}
+    config = tgear.load_config("paper_spur", overrides=overrides)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with pytest.raises(ConfigError, match="x2.*inside its base circle") as exc:
+            tgear.GearPair.from_config(config.gear)
+    check_config_error(exc.value)
+
+
 # --------------------------------------------------------------------------- configs: CLI
 
 CLI_FILES = {

@@ -16,11 +16,11 @@ imbalance; then Newton on the s condensed DOFs, g = x_S − x_S,lin + Y f_S = 0,
 each speed leaving the iteration when its own residual is below the bound. The
 tangent is low-rank, J = U D Uᵀ (U = diag(Q, I): the mesh's tangent basis, rank
 19 of 60 for the spur mesh, and the journals' rows), so the Newton matrices
-I + Y J are solved by Woodbury through the (B, r, r) matrices I + G D, G = UᵀYU,
-in one stacked call. The forces of the speeds still iterating are one launch
-of :mod:`tgear.kernels.forces` (the mesh and B × n_bearings journals). Short
-bearings only (finite-length bearings and the
-NumPy-twin backend of the bearings run one speed at a time: :func:`batchable`).
+I + Y J are solved by Woodbury through the inverses of the (B, r, r) matrices
+I + G D, G = UᵀYU (one stacked inversion per iteration, stacked products after
+it). The forces of the speeds still iterating are one launch of
+:mod:`tgear.kernels.forces` (the mesh and B × n_bearings journals). Short
+bearings only (finite-length bearings run one speed at a time: :func:`batchable`).
 
 Every speed follows its own Newton path (the mask is per speed) and the kernels
 work per state, so the grouping of the speeds changes a result by rounding only
@@ -161,8 +161,7 @@ class _BatchForces:
     def __call__(self, idx, xs, vs, t):
         """Forces of the speeds ``idx`` at (x_S, v_S) (m, s), times t (m,); returns
         the rows of the speeds whose bearing states are bad (a journal on the
-        clearance circle) as a boolean mask (m,). A non-finite state gives a
-        non-finite f_S (the Newton residual catches it)."""
+        clearance circle, non-finite forces) as a boolean mask (m,)."""
         ws = self._workspace(len(idx))
         om = self.omega1[idx]
         ws.theta[:] = om * t
@@ -181,11 +180,26 @@ class _BatchForces:
             n_zone, n_active = mw.counts[:, 0], mw.counts[:, 1]
             self.loss[idx] = (n_zone - n_active) / np.maximum(n_zone, 1.0)
             self.S[idx] = mw.slice_sums
-        return ws.status > 0.0
+        return (ws.status > 0.0) | ~np.isfinite(ws.outputs.sum(axis=1))
 
     def mesh_tangent(self, sub):
         """Qᵀ K_M Q (m, r_m, r_m) of the last evaluation of the speeds ``sub``."""
         return self.mesh.tangent_from_sums(self.S[sub])
+
+
+def _inverses(M):
+    """(I + G D)⁻¹ of each speed (m, r, r), stacked; a singular one gives NaN for
+    that speed only (its Newton then fails and the speed leaves the batch)."""
+    try:
+        return np.linalg.inv(M)
+    except np.linalg.LinAlgError:
+        out = np.full_like(M, np.nan)
+        for j in range(len(M)):
+            try:
+                out[j] = np.linalg.inv(M[j])
+            except np.linalg.LinAlgError:
+                pass
+        return out
 
 
 def _take(a, rows):
@@ -196,12 +210,12 @@ def _take(a, rows):
 class _LinStore:
     """Per speed, the step linearised at its last solution (one per step length):
     x_S, v_S, f_S there and the last factorised tangent D, J_v (journals) and
-    I + G D — the first Newton iterate of the next step of that length."""
+    (I + G D)⁻¹ — the first Newton iterate of the next step of that length."""
 
     def __init__(self, B, ns, r, nb):
         self.has = np.zeros(B, bool)
         self.x, self.v, self.f = np.zeros((B, ns)), np.zeros((B, ns)), np.zeros((B, ns))
-        self.D, self.Mr = np.zeros((B, r, r)), np.zeros((B, r, r))
+        self.D, self.Mi = np.zeros((B, r, r)), np.zeros((B, r, r))
         self.jvb = np.zeros((B, nb, 2, 2))
 
 
@@ -262,20 +276,10 @@ class _Lockstep:
             D[:, o:o + 2, o:o + 2] = jb[:, k, :, :2] + c1[:, :, None] * jb[:, k, :, 2:]
         return D, jb[..., 2:]
 
-    def _solve(self, YU, D, Mr, v):
+    def _solve(self, YU, D, Mi, v):
         """N⁻¹ v = v − Y U D (I + G D)⁻¹ Uᵀ v (Woodbury: N = I + Y U D Uᵀ), with
-        Mr = I + G D (r × r, one LU solve per speed). A singular Mr gives NaN for
-        that speed only (its Newton then fails and the speed leaves the batch)."""
-        rhs = self._ut(v)[:, :, None]
-        try:
-            w = np.linalg.solve(Mr, rhs)
-        except np.linalg.LinAlgError:
-            w = np.full_like(rhs, np.nan)
-            for j in range(len(Mr)):
-                try:
-                    w[j] = np.linalg.solve(Mr[j], rhs[j])
-                except np.linalg.LinAlgError:
-                    pass
+        Mi = (I + G D)⁻¹ (r × r, :func:`_inverses`): stacked products only."""
+        w = Mi @ self._ut(v)[:, :, None]
         return v - (YU @ (D @ w))[:, :, 0]
 
     def _acceleration(self, idx, U, V, t):
@@ -336,14 +340,14 @@ class _Lockstep:
         p = np.flatnonzero(pred)
         if len(p):
             b = idx[p]
-            D, Mr = _take(L.D, b), _take(L.Mr, b)
+            D, Mi = _take(L.D, b), _take(L.Mi, b)
             r = _take(L.f, b) - self._u((D @ self._ut(_take(L.x, b))[:, :, None])[:, :, 0])
             if self.forces.nb:
                 z = vt_s[p] - _take(L.v, b) + c1[p] * (_take(L.x, b) - xt_s[p])
                 zb = z[:, nm:].reshape(len(p), -1, 2, 1)
                 r[:, nm:] += (_take(L.jvb, b) @ zb).reshape(len(p), -1)
             rhs = xs_lin[p] - (_take(st.Y, b) @ r[:, :, None])[:, :, 0]
-            start[p] = self._solve(_take(st.YU, b), D, Mr, rhs)
+            start[p] = self._solve(_take(st.YU, b), D, Mi, rhs)
         xs, fs, ok, lin = self._iterate(idx, st, xs_lin, xt_s, vt_s, c1, t, start, key)
         retry = np.flatnonzero(~ok & pred)
         if len(retry):
@@ -364,7 +368,7 @@ class _Lockstep:
         L.f[b] = fs[j]
         j = np.flatnonzero(new)
         b = idx[j]
-        L.D[b], L.jvb[b], L.Mr[b] = lin[1][j], lin[2][j], lin[3][j]
+        L.D[b], L.jvb[b], L.Mi[b] = lin[1][j], lin[2][j], lin[3][j]
         L.has[b] = True
         self.prev_key[idx] = key
         return xs, fs, ok
@@ -373,7 +377,7 @@ class _Lockstep:
         """Newton on g = x_S − x_S,lin + Y f_S for the speeds ``idx``, masked per
         speed; the bound is that of the one-speed driver (tol · min(1, key) ·
         clearance). Returns (x_S, f_S, ok, (factorised (m,), D, J_v of the
-        journals, I + G D) of each speed's last factorised iteration)."""
+        journals, (I + G D)⁻¹) of each speed's last factorised iteration)."""
         m, ns = xs.shape
         bound = self.tol * min(1.0, key) * self.scale
         fs = np.zeros((m, ns))
@@ -409,9 +413,9 @@ class _Lockstep:
                 break
             sub_g, k = sub[go], todo[go]
             D, jvb = self._tangent(sub_g, c1[k])
-            Mr = eye + _take(st.G, sub_g) @ D
-            lin[0][k], lin[1][k], lin[2][k], lin[3][k] = True, D, jvb, Mr
-            xs[k] = x[go] - self._solve(_take(st.YU, sub_g), D, Mr, res[go])
+            Mi = _inverses(eye + _take(st.G, sub_g) @ D)
+            lin[0][k], lin[1][k], lin[2][k], lin[3][k] = True, D, jvb, Mi
+            xs[k] = x[go] - self._solve(_take(st.YU, sub_g), D, Mi, res[go])
             todo = k
         # not converged: accept the best iterate within 1e3 of the bound, as the
         # one-speed Newton does (a contact point cycling at Δ ≈ 0)

@@ -6,7 +6,10 @@ Paper §2.2, eq. (P2)–(P3); DESIGN.md §5. Everything SI (m, m/s, rad/s, Pa·s
 :class:`ShortBearing`                  parameters (frozen) + force, force_tilted,
                                        equilibrium
 :class:`BearingEquilibrium`            static position, K, C, Sommerfeld number
-:class:`BearingBatch`                  the solver's hot path (one packed launch)
+:class:`BearingBatch`                  one packed launch of many journals (the
+                                       solver's path with finite-length
+                                       bearings; short ones go through
+                                       :mod:`tgear.kernels.forces`)
 :func:`force_many`                     every bearing in one launch (three arrays)
 :func:`force_tilted_many`              the same for tilted journals
 :class:`BearingError`                  states or loads the model cannot evaluate
@@ -134,13 +137,16 @@ def _params_and_names(bearings, names):
 
 def journal_error(ws, names):
     """Raise the BearingError of the first flagged journal of a forces workspace
-    (:class:`tgear.kernels.forces.ForcesWorkspace` or its twin: the status of a
-    journal touching the clearance circle), as :class:`BearingBatch` words it."""
+    (:class:`tgear.kernels.forces.ForcesWorkspace` or its twin): a journal
+    touching the clearance circle, a non-finite input state, or a film force that
+    overflowed for a finite state, worded as :class:`BearingBatch` words them."""
     m, nb, nm = ws.m, ws.n_b, ws.n_mesh
     states = np.concatenate([ws.x[:, nm:].reshape(m, nb, 2), ws.v[:, nm:].reshape(m, nb, 2),
                              (ws.omega[:, None] * ws.spins)[:, :, None]], axis=2).transpose(1, 0, 2)
     res = np.concatenate([ws.film, -ws.J.reshape(m, nb, 8), ws.status_b[:, :, None]],
                          axis=2).transpose(1, 0, 2)
+    # a non-finite input state is status 2 (the kernel itself cannot test for NaN)
+    res[..., -1] = np.where(np.isfinite(states).all(axis=-1), res[..., -1], 2.0)
     _raise_with(res, states, ws.params, names, tilted=False)
 
 
@@ -171,7 +177,9 @@ def _raise_with(res, states, params, names, tilted):
 
 
 class BearingBatch:
-    """The solver's hot path: the model's bearings evaluated in one single-array launch.
+    """The model's bearings evaluated in one single-array launch (the solver's path
+    when the model has finite-length bearings, :class:`tgear.dynamics._MixedBatch`;
+    short bearings alone go through :mod:`tgear.kernels.forces` with the mesh).
 
     Owns a packed work array (nb, m, 20) [x, y, ẋ, ẏ, Ω, R, L, C, μ, F, J, status]
     (:func:`tgear.kernels.bearing.force_packed`); each :meth:`evaluate` copies the

@@ -6,13 +6,15 @@ Sections (``only``):
   contact points (wraps :func:`tgear.bench_mesh.bench_mesh`);
 * ``bearing`` — the short-bearing kernels vs their twins at 4, 64, 4096 states,
   aligned and tilted (wraps :func:`tgear.bench_bearing.bench_bearing`);
-* ``step`` — the full time step of the paper's spur and helical models (Newmark
-  predictor, linear solve, Newton iterations with the contact algorithm, the
-  recording), linear and nonlinear bearings, ``backend="taichi"`` vs
+* ``step`` — the full time step of the paper's spur and helical models at the
+  config's time step (Newmark predictor, linear solve, Newton iterations with
+  the contact algorithm, the recording), linear and nonlinear bearings, the
+  spur nonlinear case also on the reduced structure, ``backend="taichi"`` vs
   ``"numpy"``: µs per step and Newton iterations per step;
 * ``sweep`` — a nonlinear speed sweep of the paper's spur model: wall time, s per
   speed, µs per speed-step, one speed at a time and in lock-step batches, on the
-  full and the Craig–Bampton reduced structure (``SWEEP_VARIANTS``);
+  full and the Craig–Bampton reduced structure, in one process or two
+  (``SWEEP_VARIANTS``), at the config's time step;
 * ``steady`` — steps to the steady state, transient against shooting
   (``solver.steady_state``, :mod:`tgear.periodic`) at a few speeds of the paper's
   spur model without imbalance (mesh-periodic) and with the pinion's only
@@ -59,7 +61,9 @@ __all__ = ["SECTIONS", "run_bench", "bench_step", "bench_sweep", "bench_startup"
 
 SECTIONS = ("mesh", "bearing", "step", "sweep", "steady", "profile", "startup")
 STEP_MODELS = ("paper_spur", "paper_helical")
-STEPS_PER_MESH = 32
+REDUCED_STEP = (("paper_spur", "nonlinear", 24e3),)
+"""(model, bearing model, reduction cutoff Hz) rows of the step bench run again on the
+reduced structure."""
 SWEEP_SPEEDS = (1000.0, 8000.0)   # rpm, the paper spur config's [sweep] range
 
 
@@ -185,7 +189,7 @@ def bench_bearing_section(quick: bool = False, repeats: int = 5) -> dict:
 
 def bench_step(models=STEP_MODELS, bearing_models=("linear", "nonlinear"),
                backends=("taichi", "numpy"), *, speed_rpm=None, n_steps=416, n_short=16,
-               repeats=5, steps_per_mesh=STEPS_PER_MESH) -> dict:
+               repeats=5, steps_per_mesh=None, reduced=REDUCED_STEP) -> dict:
     """µs per full time step of the paper's models, Taichi vs NumPy-twin kernels.
 
     For each model and bearing model, ``setup_dynamics`` once (timed as ``setup_s``:
@@ -197,51 +201,59 @@ def bench_step(models=STEP_MODELS, bearing_models=("linear", "nonlinear"),
     the median slope (``_min``: the smallest, a guide on a loaded machine),
     ``run_overhead_ms`` the per-run cost left at zero steps. The
     backends' repeats are interleaved so that a change of load hits both.
-    The speed is the config's operating speed unless given.
+    The speed is the config's operating speed unless given; the step is the
+    config's (``solver.steps_per_mesh`` with its time-step bound) unless
+    ``steps_per_mesh`` is given. ``reduced``: (model, bearing model, cutoff Hz)
+    rows run again on the Craig–Bampton reduced structure
+    (``solver.reduction_cutoff_kHz``); each row's ``structure`` says which.
     """
     from .dynamics import setup_dynamics
     rows = []
-    for name in models:
-        model = _model(name)
+    cases = [(name, bm, None) for name in models for bm in bearing_models]
+    cases += [(name, bm, cut) for name, bm, cut in reduced if name in models and bm in bearing_models]
+    built = {}
+    for name, bm, cutoff in cases:
+        model = built.get(name) or built.setdefault(name, _model(name))
         speed = float(speed_rpm or model.config.operating.speed)
-        for bm in bearing_models:
-            row = {"model": name, "bearing_model": bm, "speed_rpm": speed,
-                   "steps_per_mesh": steps_per_mesh, "timed_steps": n_steps}
-            t = time.perf_counter()
-            base = setup_dynamics(model, speed, bearing_model=bm, backend=backends[0],
-                                  steps_per_mesh=steps_per_mesh)
-            row["setup_s"] = time.perf_counter() - t
-            row["nonlinear_dofs"] = int(len(base.nl_dofs))
-            row["dofs"] = int(base.M.shape[0])
-            setups = {be: dataclasses.replace(base, backend=be) for be in backends}
+        row = {"model": name, "bearing_model": bm, "speed_rpm": speed,
+               "structure": "full" if cutoff is None else f"reduced {cutoff / 1e3:g} kHz",
+               "timed_steps": n_steps}
+        t = time.perf_counter()
+        base = setup_dynamics(model, speed, bearing_model=bm, backend=backends[0],
+                              steps_per_mesh=steps_per_mesh, reduction_cutoff_hz=cutoff or 0)
+        row["setup_s"] = time.perf_counter() - t
+        row["steps_per_mesh"] = int(base.steps_per_mesh)
+        row["nonlinear_dofs"] = int(len(base.nl_dofs))
+        row["dofs"] = int(base.M.shape[0])
+        setups = {be: dataclasses.replace(base, backend=be) for be in backends}
+        for be, s in setups.items():
+            with _count_newton() as counts:
+                first, traj = _run_steps(s, n_short + n_steps)
+            iters = traj.newton_iterations or counts["iterations"]
+            row[f"{be}_first_run_s"] = first
+            row[f"{be}_newton_iterations_per_step"] = iters / max(traj.steps, 1)
+        slopes = {be: [] for be in backends}
+        shorts = {be: [] for be in backends}
+        for _ in range(repeats):  # backends interleaved: a change of load hits both
             for be, s in setups.items():
-                with _count_newton() as counts:
-                    first, traj = _run_steps(s, n_short + n_steps)
-                iters = traj.newton_iterations or counts["iterations"]
-                row[f"{be}_first_run_s"] = first
-                row[f"{be}_newton_iterations_per_step"] = iters / max(traj.steps, 1)
-            slopes = {be: [] for be in backends}
-            shorts = {be: [] for be in backends}
-            for _ in range(repeats):  # backends interleaved: a change of load hits both
-                for be, s in setups.items():
-                    t_short, _ = _run_steps(s, n_short)
-                    t_long, _ = _run_steps(s, n_short + n_steps)
-                    shorts[be].append(t_short)
-                    slopes[be].append((t_long - t_short) / n_steps)
-            for be in backends:
-                per_step = statistics.median(slopes[be])
-                if not per_step > 0:
-                    # load noise can swamp a short run's difference (--quick): fall back
-                    # to the plain mean over the long runs, an upper bound
-                    per_step = statistics.median(shorts[be]) / n_short
-                    slopes[be] = [per_step]
-                row[f"{be}_us_per_step"] = per_step * 1e6
-                row[f"{be}_us_per_step_min"] = min(slopes[be]) * 1e6
-                row[f"{be}_run_overhead_ms"] = max(
-                    statistics.median(shorts[be]) - n_short * per_step, 0.0) * 1e3
-            if "taichi" in backends and "numpy" in backends:
-                row["speedup"] = row["numpy_us_per_step"] / row["taichi_us_per_step"]
-            rows.append(row)
+                t_short, _ = _run_steps(s, n_short)
+                t_long, _ = _run_steps(s, n_short + n_steps)
+                shorts[be].append(t_short)
+                slopes[be].append((t_long - t_short) / n_steps)
+        for be in backends:
+            per_step = statistics.median(slopes[be])
+            if not per_step > 0:
+                # load noise can swamp a short run's difference (--quick): fall back
+                # to the plain mean over the long runs, an upper bound
+                per_step = statistics.median(shorts[be]) / n_short
+                slopes[be] = [per_step]
+            row[f"{be}_us_per_step"] = per_step * 1e6
+            row[f"{be}_us_per_step_min"] = min(slopes[be]) * 1e6
+            row[f"{be}_run_overhead_ms"] = max(
+                statistics.median(shorts[be]) - n_short * per_step, 0.0) * 1e3
+        if "taichi" in backends and "numpy" in backends:
+            row["speedup"] = row["numpy_us_per_step"] / row["taichi_us_per_step"]
+        rows.append(row)
     return {"rows": rows, "note": "µs per step = slope between runs of n_short and "
             "n_short + timed_steps steps (Newmark predictor, linear solve, Newton with the "
             "contact algorithm, recording); run_overhead_ms = factorisation and set-up of a run"}
@@ -284,28 +296,38 @@ def bench_startup(repeats: int = 3) -> dict:
     return {"first_run": runs[0], "warm_median": med, "warm_runs": len(warm)}
 
 
-SWEEP_VARIANTS = (("serial", 0, None), ("batch", 16, None), ("serial_reduced", 0, 24e3),
-                  ("batch_reduced", 16, 24e3))
-"""(name, batch size (0: one speed at a time), reduction cutoff in Hz or None)."""
+SWEEP_VARIANTS = (("serial", 0, None, 1), ("batch", 16, None, 1),
+                  ("serial_reduced", 0, 24e3, 1), ("batch_reduced", 32, 24e3, 1),
+                  ("batch_reduced_2_workers", 16, 24e3, 2))
+"""(name, batch size (0: one speed at a time), reduction cutoff in Hz or None, worker
+processes (1: this process; more: a spawn process pool, each worker sweeping its
+chunks of speeds))."""
 
 
 def bench_sweep(n_speeds=32, *, config="paper_spur", speed_range=SWEEP_SPEEDS,
-                steps_per_mesh=16, max_transient_revolutions=1, record_revolutions=1,
+                steps_per_mesh=None, max_transient_revolutions=1, record_revolutions=1,
                 variants=SWEEP_VARIANTS) -> dict:
-    """Wall time of a nonlinear speed sweep (``tgear.sweep.sweep``), one process, in
-    the ``variants``: one speed at a time or lock-step batches (``batch=``), on the
-    full structure or its Craig–Bampton reduction (``solver.reduction_cutoff_kHz``).
+    """Wall time of a nonlinear speed sweep (``tgear.sweep.sweep``) in the
+    ``variants``: one speed at a time or lock-step batches (``batch=``), on the
+    full structure or its Craig–Bampton reduction (``solver.reduction_cutoff_kHz``),
+    in this process or on a pool of worker processes (``executor=``). The step is
+    the config's (``solver.steps_per_mesh`` and its time-step bound, so more steps
+    per mesh period at low speed) unless ``steps_per_mesh`` is given.
 
     A short run at the first speed first (``warmup_s``: compilation, caches) is
     timed apart. ``us_per_speed_step`` is a sweep's wall time over all time steps
-    of all speeds, so it includes each speed's static solution and linearisation.
-    ``setup_s_per_speed`` (static solution, linearisation, reduction; the median
-    of 3 speeds) is timed apart, and ``us_per_speed_step_stepping`` is the wall
-    time less the set-ups over the steps. The first variant's numbers are also
-    the section's top-level fields;
-    ``speedup`` of a variant is the first variant's wall time over its own, and
-    ``max_rel_diff_R`` its largest relative difference of R from the first's.
+    of all speeds (each speed's steps from its ``time_steps_per_mesh``), so it
+    includes each speed's static solution and linearisation (and, with workers,
+    their start-up). ``setup_s_per_speed`` (static solution, linearisation,
+    reduction; the median of 3 speeds) is timed apart, and
+    ``us_per_speed_step_stepping`` is the wall time less the set-ups (shared by
+    the workers) over the steps. The first variant's numbers are also the
+    section's top-level fields; ``speedup`` of a variant is the first variant's
+    wall time over its own, and ``max_rel_diff_R`` its largest relative
+    difference of R from the first's.
     """
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
     from .dynamics import setup_dynamics
     from .model import build_model
     from .sweep import sweep
@@ -316,19 +338,27 @@ def bench_sweep(n_speeds=32, *, config="paper_spur", speed_range=SWEEP_SPEEDS,
     t = time.perf_counter()
     _run_steps(setup_dynamics(model, speeds[0], steps_per_mesh=steps_per_mesh), 16)
     warm = time.perf_counter() - t
-    per_rev = model.gear_pair.z1 * steps_per_mesh
-    n_rec = int(round(record_revolutions * per_rev))
+    z1 = model.gear_pair.z1
     rows, base = {}, None
-    for name, batch, cutoff in variants:
+    for name, batch, cutoff, workers in variants:
         m = model if cutoff is None else build_model(model.config.with_overrides(
             {"solver.reduction_cutoff_kHz": cutoff / 1e3}))
-        kw = dict(opts, batch=batch) if batch else opts
-        t = time.perf_counter()
-        ds = sweep(m, speeds, "nonlinear", **kw)
-        wall = time.perf_counter() - t
+        kw = dict(opts, batch=batch) if batch else dict(opts)
+        pool = None
+        if workers > 1:
+            pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
+            kw["executor"] = pool
+        try:
+            t = time.perf_counter()
+            ds = sweep(m, speeds, "nonlinear", **kw)
+            wall = time.perf_counter() - t
+        finally:
+            if pool is not None:
+                pool.shutdown()
         ok = ds.status.values == "ok"
-        steps = [int(round(float(tr) * per_rev)) + n_rec for tr in ds.transient_revolutions.values[ok]]
-        total = int(sum(steps))
+        revs = ds.transient_revolutions.values[ok] + record_revolutions
+        steps = np.rint(revs * z1 * ds.time_steps_per_mesh.values[ok]).astype(int)
+        total = int(steps.sum())
         R = ds.dynamic_coefficient.values
         setup = []
         for v in speeds[:: max(1, n_speeds // 3)][:3]:
@@ -336,12 +366,13 @@ def bench_sweep(n_speeds=32, *, config="paper_spur", speed_range=SWEEP_SPEEDS,
             setup_dynamics(m, v, steps_per_mesh=steps_per_mesh)
             setup.append(time.perf_counter() - t)
         setup_s = statistics.median(setup)
-        row = {"batch": int(batch), "reduction_cutoff_hz": cutoff, "failed": int((~ok).sum()),
-               "steps_per_speed": statistics.median(steps) if steps else 0,
+        row = {"batch": int(batch), "reduction_cutoff_hz": cutoff, "workers": int(workers),
+               "failed": int((~ok).sum()),
+               "steps_per_speed": float(statistics.median(steps)) if len(steps) else 0,
                "total_steps": total, "wall_s": wall, "s_per_speed": wall / n_speeds,
                "us_per_speed_step": wall / max(total, 1) * 1e6,
                "setup_s_per_speed": setup_s,
-               "us_per_speed_step_stepping": max(wall - n_speeds * setup_s, 0.0)
+               "us_per_speed_step_stepping": max(wall - n_speeds * setup_s / workers, 0.0)
                / max(total, 1) * 1e6}
         if base is None:
             base = (wall, R)
@@ -351,7 +382,8 @@ def bench_sweep(n_speeds=32, *, config="paper_spur", speed_range=SWEEP_SPEEDS,
     first = rows[variants[0][0]]
     return {"config": config, "bearing_model": "nonlinear", "n_speeds": int(n_speeds),
             "speed_min_rpm": float(speeds[0]), "speed_max_rpm": float(speeds[-1]),
-            "steps_per_mesh": steps_per_mesh, "max_transient_revolutions": max_transient_revolutions,
+            "steps_per_mesh": steps_per_mesh or "config",
+            "max_transient_revolutions": max_transient_revolutions,
             "record_revolutions": record_revolutions, "warmup_s": warm,
             **{k: first[k] for k in ("failed", "steps_per_speed", "total_steps", "wall_s",
                                      "s_per_speed", "us_per_speed_step")},
@@ -452,14 +484,12 @@ BREAKDOWN_PARTS = ("forces_launch", "forces_python", "tangent", "newton_factoris
 
 def _breakdown(setup, n_steps) -> dict:
     """µs per step in each part of a run of ``n_steps`` steps (:func:`_instrument`);
-    ``forces_python`` = forces − the launch, ``newton_factorise`` without the
-    tangent it calls, ``driver_and_matvecs`` = the rest (predictors, dense matvecs
+    ``forces_python`` = forces − the launch, ``driver_and_matvecs`` = the rest (predictors, dense matvecs
     with the step matrices, Z and Y, Newton bookkeeping, recording buffers)."""
     with _instrument() as acc:
         wall, traj = _run_steps(setup, n_steps)
     out = {k: v / traj.steps * 1e6 for k, v in acc.items()}
     out["forces_python"] = out["forces"] - out["forces_launch"]
-    out["newton_factorise"] -= out["tangent"]
     inner = out["forces"] + out["tangent"] + out["newton_factorise"] \
         + out["record_transmission_error"]
     out["driver_and_matvecs"] = wall / traj.steps * 1e6 - inner
@@ -468,7 +498,7 @@ def _breakdown(setup, n_steps) -> dict:
 
 
 def profile_step(config="paper_spur", bearing_model="nonlinear", backend="taichi", *,
-                 n_steps=832, top=15, repeats=5, steps_per_mesh=STEPS_PER_MESH) -> dict:
+                 n_steps=832, top=15, repeats=5, steps_per_mesh=None) -> dict:
     """Where a time step goes: cProfile of ``n_steps`` steps after a warm-up run,
     the top entries by own time, own time per layer (:func:`_layer`), a run with
     the step's parts timed by light wrappers (``breakdown_us_per_step``,
@@ -549,12 +579,16 @@ def evaluate_targets(result: dict) -> list:
             add(f"bearing kernel {r['n']} states {r['model']}: speed-up",
                 "no slower than the twin (the model's size)", r["speedup"], r["speedup"] >= 1.0)
     for r in result.get("step", {}).get("rows", []):
+        structure = r.get("structure", "full")
+        suffix = "" if structure == "full" else f" ({structure})"
         if "speedup" in r:
-            add(f"{r['model']} {r['bearing_model']} time step: speed-up",
+            add(f"{r['model']} {r['bearing_model']} time step{suffix}: speed-up",
                 "no slower than the NumPy-twin kernels", r["speedup"], r["speedup"] >= 1.0)
         if r["model"] == "paper_spur" and r["bearing_model"] == "nonlinear" \
                 and "taichi_us_per_step" in r:
-            add("paper_spur nonlinear time step (Taichi): µs", "≤ 150 µs per time step",
+            inner = "Taichi" if structure == "full" else f"Taichi, {structure}"
+            steps = f" ({r['steps_per_mesh']} steps per mesh)" if "steps_per_mesh" in r else ""
+            add(f"paper_spur nonlinear time step ({inner}): µs", f"≤ 150 µs per time step{steps}",
                 r["taichi_us_per_step"], r["taichi_us_per_step"] <= 150.0)
     for name, v in result.get("sweep", {}).get("variants", {}).items():
         if v["batch"]:
@@ -645,7 +679,7 @@ def run_bench(only=SECTIONS, *, quick=False, repeats=None, log=None) -> dict:
         "bearing": lambda: bench_bearing_section(quick, max(reps, 2)),
         "step": lambda: bench_step(n_steps=32 if quick else 416, n_short=8 if quick else 16,
                                    repeats=reps),
-        "sweep": lambda: bench_sweep(2 if quick else 32),
+        "sweep": lambda: bench_sweep(2, steps_per_mesh=16) if quick else bench_sweep(32),
         "steady": lambda: bench_steady(STEADY_SPEEDS[1:2] if quick else STEADY_SPEEDS,
                                        steps_per_mesh=16 if quick else None),
         "profile": lambda: profile_step(n_steps=64 if quick else 832, repeats=max(reps, 3)),
@@ -718,23 +752,24 @@ def format_report(result: dict) -> str:
             tn = "—" if r["numpy_s"] is None else f"{r['numpy_s'] * 1e6:.3g}"
             lines.append(f"| {r['n']} | {r['model']} | {r['taichi_s'] * 1e6:.3g} | {tn} | {sp} "
                          f"| {r['taichi_eval_per_s']:.3g} |")
-        lines += ["", f"Solver hot path (4 bearings, aligned): BearingBatch.evaluate "
+        lines += ["", f"Packed launch (4 bearings, aligned): BearingBatch.evaluate "
                   f"{b['hot_path_us']:.1f} µs, bearing.force_many "
                   f"{b['force_many_4_bearings_us']:.1f} µs, "
                   f"kernel call {b['kernel_call_4_bearings_us']:.1f} µs; first calls (s): "
                   + ", ".join(f"{k} {v:.3f}" for k, v in b["compile_s"].items()), ""]
     if "step" in result:
         rows = result["step"]["rows"]
-        lines += [f"Full time step ({rows[0]['steps_per_mesh']} steps per mesh period, "
-                  f"{rows[0]['timed_steps']} timed steps), µs per step:", "",
-                  "| model | bearings | s DOFs | Taichi | NumPy twin | speed-up | Newton it./step "
-                  "| run overhead (ms) | first run (s) |",
-                  "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
+        lines += [f"Full time step (the config's step, {rows[0]['timed_steps']} timed steps), "
+                  "µs per step:", "",
+                  "| model | bearings | structure (DOFs) | steps/mesh | s DOFs | Taichi "
+                  "| NumPy twin | speed-up | Newton it./step | run overhead (ms) | first run (s) |",
+                  "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
         for r in rows:
             g = r.get
             its = g("taichi_newton_iterations_per_step", g("numpy_newton_iterations_per_step"))
             lines.append(
                 f"| {r['model']} @ {r['speed_rpm']:.0f} rpm | {r['bearing_model']} "
+                f"| {g('structure', 'full')} ({g('dofs', '?')}) | {g('steps_per_mesh', '?')} "
                 f"| {r['nonlinear_dofs']} | {_f(g('taichi_us_per_step'), '.0f')} "
                 f"| {_f(g('numpy_us_per_step'), '.0f')} | {_f(g('speedup'), '.2f')}× "
                 f"| {_f(its, '.2f')} "
@@ -743,19 +778,22 @@ def format_report(result: dict) -> str:
         lines += ["", "(run overhead and first run: Taichi / NumPy)", ""]
     if "sweep" in result:
         s = result["sweep"]
+        spm = "the config's" if s["steps_per_mesh"] == "config" else s["steps_per_mesh"]
         lines += [f"Sweep: {s['config']} {s['bearing_model']}, {s['n_speeds']} speeds "
-                  f"{s['speed_min_rpm']:.0f}–{s['speed_max_rpm']:.0f} rpm, {s['steps_per_mesh']} "
+                  f"{s['speed_min_rpm']:.0f}–{s['speed_max_rpm']:.0f} rpm, {spm} "
                   f"steps per mesh, {s['max_transient_revolutions']} + {s['record_revolutions']} "
                   f"revolutions ({s['steps_per_speed']:.0f} steps per speed, {s['failed']} failed):",
                   f"warm-up {s['warmup_s']:.1f} s", "",
-                  "| variant | batch | reduction | wall (s) | s per speed | µs per speed-step "
-                  "| set-up s per speed | µs per speed-step, stepping | speed-up | max ΔR/R "
-                  "| failed |",
-                  "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
+                  "| variant | batch | reduction | workers | wall (s) | s per speed "
+                  "| µs per speed-step | set-up s per speed | µs per speed-step, stepping "
+                  "| speed-up | max ΔR/R | failed |",
+                  "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: "
+                  "| ---: |"]
         for name, v in s.get("variants", {}).items():
             cut = v["reduction_cutoff_hz"]
             lines.append(f"| {name} | {v['batch'] or '—'} | "
-                         f"{'—' if cut is None else f'{cut / 1e3:g} kHz'} | {v['wall_s']:.1f} "
+                         f"{'—' if cut is None else f'{cut / 1e3:g} kHz'} "
+                         f"| {v.get('workers', 1)} | {v['wall_s']:.1f} "
                          f"| {v['s_per_speed']:.2f} | {v['us_per_speed_step']:.0f} "
                          f"| {v['setup_s_per_speed']:.2f} | {v['us_per_speed_step_stepping']:.0f} "
                          f"| {v['speedup']:.2f}× | {v['max_rel_diff_R']:.1e} | {v['failed']} |")

@@ -22,6 +22,8 @@ on the condensed nonlinear DOFs (:class:`tgear.integrator.CondensedNewmark`).
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass
 
 import numpy as np
@@ -392,6 +394,7 @@ class _Forces:
         self.states = np.zeros((len(sites), 1, 5))
         self.states[:, 0, 4] = [b.spin * s.omega1 for b in sites]
         self.f = self.ws.f[0] if self.batch is None else np.zeros(self.n)
+        self._outputs = self.ws.outputs[0]
         self._film = np.zeros((len(s.model.bearings), 2))
         self._jb = self.ws.J[0] if self.batch is None else np.zeros((len(sites), 2, 4))
         self.Q, self.basis = tangent_basis(s)
@@ -416,7 +419,10 @@ class _Forces:
         else:
             ws.x[0] = xs[:self.nm]
         ws.launch()
-        if ws.status[0] != 0.0:
+        # one sum over the journals' outputs: a journal on the clearance circle,
+        # or a non-finite film force (non-finite input, or an overflow) is a
+        # BearingError
+        if ws.status[0] != 0.0 or not math.isfinite(self._outputs.sum()):
             journal_error(ws, self.names)
         if self.batch is not None:
             self._finite(xs, vs)
@@ -459,6 +465,14 @@ class _Forces:
             return 0.0
         n_zone, n_active = self.ws.mesh_ws.counts[0]
         return float((n_zone - n_active) / max(n_zone, 1.0))
+
+    @property
+    def separated(self) -> bool:
+        """Every point of the zone out of contact (loss of mesh; ``loss`` = 1)."""
+        if self.mesh is None:
+            return False
+        counts = self.ws.mesh_ws.counts
+        return counts[0, 1] == 0.0 and counts[0, 0] > 0.0
 
     @property
     def film(self) -> np.ndarray:
@@ -673,7 +687,7 @@ def run_dynamics(s: DynamicSetup, *, record_revolutions=None, max_transient_revo
             # time from the step index: an accumulated t drifts off the event grid
             U, V, A, t = _step_with_events(s, integ, forces, U, V, A, steps, peaks)
             steps += 1
-            if forces.loss >= 1.0 and not shooting:  # every contact point open: loss of mesh
+            if not shooting and forces.separated:  # every contact point open: loss of mesh
                 if np.isnan(separation["first"]):
                     separation["first"] = t
                 if recorded:
@@ -689,14 +703,18 @@ def run_dynamics(s: DynamicSetup, *, record_revolutions=None, max_transient_revo
                    pos=np.empty((n, len(bd), 2)), loss=np.empty(n),
                    lines=np.zeros((n, len(forces.line_force))))
 
+        t_b, fm_b, te_b, fb_b, pos_b, loss_b, lines_b = (
+            buf[key] for key in ("t", "fm", "te", "fb", "pos", "loss", "lines"))
+        mesh_nl, film_nl = s.mesh_model == "nonlinear", s.bearing_model == "nonlinear"
+
         def rec(k, U, V, t):
-            buf["t"][k] = t
-            buf["fm"][k] = forces.mesh_force if s.mesh_model == "nonlinear" else _linear_mesh_force(s, U)
-            buf["te"][k] = s.transmission_error(U)
-            buf["fb"][k] = _film_forces(s, U, V, forces)
-            buf["pos"][k] = U[bd]
-            buf["loss"][k] = forces.loss
-            buf["lines"][k] = forces.line_force
+            t_b[k] = t
+            fm_b[k] = forces.mesh_force if mesh_nl else _linear_mesh_force(s, U)
+            te_b[k] = s.transmission_error(U)
+            fb_b[k] = forces.film if film_nl else _film_forces(s, U, V, forces)
+            pos_b[k] = U[bd]
+            loss_b[k] = forces.loss
+            lines_b[k] = forces.line_force
         return buf, rec
 
     shooting = None

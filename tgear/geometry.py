@@ -265,6 +265,12 @@ class GearPair:
             _check(clearance >= 0.0, "center_distance", a,
                    f"tip circle of gear {i} cuts the root circle of gear {j} "
                    f"(clearance {clearance:.3e} m); increase a or shorten the tips")
+        for i in (1, 2):
+            ra, rb = getattr(self, f"tip_radius{i}"), getattr(self, f"base_radius{i}")
+            _check(ra > rb, f"x{i}", getattr(self, f"x{i}"),
+                   f"the tip circle of gear {i} (r_a = {ra:.6e} m) lies inside its base "
+                   f"circle (r_b = {rb:.6e} m): no involute flank; raise x{i} or the "
+                   "addendum")
         length = self.line_of_action_length
         _check(self.xi_A >= 0.0, "center_distance", a,
                f"gear tip reaches past T1 (xi_A={self.xi_A:.3e} m < 0): involute interference")

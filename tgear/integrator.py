@@ -28,8 +28,7 @@ J. Eng. Mech. Div. ASCE 85 (1959); the average-acceleration rule β = 1/4,
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, NamedTuple
 
 import numpy as np
 import scipy.linalg as sla
@@ -68,22 +67,19 @@ class NewtonFailure(RuntimeError):
                          f"iterations: residual {residual:.3e}, worst nonlinear DOF {worst}")
 
 
-@dataclass(frozen=True)
-class StepInfo:
+class StepInfo(NamedTuple):
     iterations: int   # force evaluations of the step
     residual: float
 
 
-@dataclass(frozen=True)
-class _Linearisation:
+class _Linearisation(NamedTuple):
     """f_S about a step's solution: x (the state returned, a token for the next
-    step), f_S there and Y f_S, and of the last factorised Newton iteration
+    step), Y f_S there, and of the last factorised Newton iteration
     (J = J_x + c1 J_v) the LU factors of the Newton matrix and the products
     YJ = Y U D and YJv = Y U D_v with the reduced tangents (with a basis U: the
     Woodbury form; without one, Y J and Y J_v)."""
 
     x: np.ndarray | None
-    f: np.ndarray | None
     yf: np.ndarray | None
     lu: tuple
     YJ: np.ndarray
@@ -102,7 +98,8 @@ class CondensedNewmark:
     tol : Newton converges when the increment of x_S is below ``tol`` times
         ``scale`` (a length, m) and the residual of g below the same bound.
     basis : (s, r) U or None. With a basis, f_S returns its tangents reduced,
-        (f, D_x, D_v) with J_x = U D_x Uᵀ and J_v = U D_v Uᵀ (r × r), and the
+        (f, D_x, D_v) — or (f, tangent) with tangent() -> (D_x, D_v), built only
+        when Newton factorises — with J_x = U D_x Uᵀ and J_v = U D_v Uᵀ (r × r), and the
         Newton matrix is solved by Woodbury:
         (I + Y U D Uᵀ)⁻¹ = I − Y U D (I_r + G D)⁻¹ Uᵀ, G = Uᵀ Y U, one r × r LU
         instead of the s × s one (W. W. Hager, "Updating the inverse of a
@@ -243,7 +240,7 @@ class CondensedNewmark:
             xn[nl] = xs
             lin = lin or last
             if lin is not None:
-                self._last = _Linearisation(xn, fs.copy(), yf, lin.lu, lin.YJ, lin.YJv)
+                self._last = _Linearisation(xn, yf, lin.lu, lin.YJ, lin.YJv)
         an = self.c0 * (xn - xt)
         vn = vt + g * dt * an
         self.evaluations += it
@@ -278,7 +275,7 @@ class CondensedNewmark:
         jac = jx if jv is None else jx + self.c1 * jv
         Y = self.Y if self.U is None else self.YU
         lu = _lu_factor(self._eye + (self.Y if self.U is None else self.G) @ jac)
-        return _Linearisation(None, None, None, lu, Y @ jac, None if jv is None else Y @ jv)
+        return _Linearisation(None, None, lu, Y @ jac, None if jv is None else Y @ jv)
 
     def _newton(self, xs_lin, xt_s, vt_s, t, f_S, start):
         """Newton on g(x_S) = x_S − x_S,lin + Y f_S = 0 from ``start``; g is in

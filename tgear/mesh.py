@@ -64,6 +64,9 @@ CHUNK_POINTS = 256
 """Target number of points per kernel work chunk (one chunk = slices of one group)."""
 
 
+#: largest table of per-slice outer products kept for the tangent (values: 16 MB)
+SLICE_PRODUCTS_MAX = 2_000_000
+
 # --------------------------------------------------------------------------- data
 @dataclass(frozen=True)
 class MeshState:
@@ -264,9 +267,17 @@ class GearMesh:
         Ã = A Q, B̃ = B Q (the tangent of f = k max(Δ, 0) with Δ affine in q,
         paper eq. P1); the S1, S2 terms vanish for a spur mesh (B = 0). D is
         linear in S: one product with the per-slice outer products
-        (:meth:`_slice_products`)."""
+        (:meth:`_slice_products`), or, for grids whose table would exceed
+        ``SLICE_PRODUCTS_MAX`` values, the products above."""
         S = np.asarray(S)
-        r = self.tangent_basis()[0].shape[1]
+        _, At, Bt = self.tangent_basis()
+        r = At.shape[1]
+        if (1 if self.spur else 3) * len(At) * r * r > SLICE_PRODUCTS_MAX:
+            D = (At.T * S[..., 0, None, :]) @ At       # fine grids: no n_s r² table
+            if not self.spur:
+                cross = (At.T * S[..., 1, None, :]) @ Bt
+                D = D + cross + np.swapaxes(cross, -1, -2) + (Bt.T * S[..., 2, None, :]) @ Bt
+            return D
         if self.spur:
             flat = S[..., 0, :] @ self._slice_products()
         else:

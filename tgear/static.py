@@ -120,53 +120,116 @@ def _bearing_state(site, U, F, J, omega) -> BearingState:
 # ----------------------------------------------------------------- residual
 
 def _assemble(model: Model, U, theta1, omega1, F_ext, backend):
-    """Residual K U + f_M − F_b − F_ext and tangent K + K_M + K_b (dense)."""
+    """Residual K U + f_M − F_b − F_ext and the tangent's block on the nonlinear
+    DOFs (mesh, then journals: :func:`_nonlinear_dofs`), K + K_M + K_b there (the
+    tangent equals K elsewhere)."""
     K = model.K_dense
     r = K @ U - F_ext
-    T = K.copy()
     mesh = model.mesh
     st = mesh.evaluate(U, theta1, backend=backend)
-    md = mesh.dofs
-    r[md] += st.gen_force
-    T[np.ix_(md, md)] += st.K
+    nl = _nonlinear_dofs(model)
+    nm = len(mesh.dofs)
+    T_nl = K[np.ix_(nl, nl)]
+    r[mesh.dofs] += st.gen_force
+    T_nl[:nm, :nm] += st.K
     F, J = bearing_terms(model, U, None, omega1, backend=backend)
     d = model.bearing_dofs
     for i in range(len(model.bearings)):
         r[d[i]] -= F[i]
-        T[np.ix_(d[i], d[i])] -= J[i, :, :2]
-    return r, T, st, F, J
+        j = nm + 2 * i
+        T_nl[j:j + 2, j:j + 2] -= J[i, :, :2]
+    return r, T_nl, st, F, J
+
+
+def _nonlinear_dofs(model: Model) -> np.ndarray:
+    """The mesh DOFs, then (u_x, u_y) of each journal (where the tangent is not K)."""
+    return np.concatenate([model.mesh.dofs, model.bearing_dofs.ravel()])
+
+
+class _NewtonMatrix:
+    """Solves with the static Newton matrix T = K + K_M + K_b on the free DOFs.
+
+    T differs from K only on the block of the nonlinear DOFs (mesh, journals).
+    Until a base is set each solve is a dense one. With a base B (the converged
+    tangent of a static state: :meth:`set_base`, inverted once; Z = B⁻¹P,
+    Y = PᵀZ), T = B + P Δ Pᵀ and each solve is, by the Sherman–Morrison–Woodbury
+    identity in the form without Δ⁻¹,
+
+        T⁻¹ r = w − Z (I + Δ Y)⁻¹ Δ w_S,   w = B⁻¹ r,
+
+    one n × n product and one s × s solve instead of an n × n factorisation
+    (Hager, "Updating the inverse of a matrix", SIAM Review 31 (1989), eq. (1.1)).
+    The positions of a static solution along the mesh period start from the
+    converged state at θ1 = 0, so Δ stays small there. (The first solve, from the
+    rigid-body position with the mesh barely loaded, stays dense: its tangent
+    can be nearly singular.)"""
+
+    def __init__(self, model: Model, free):
+        self.model, self.free = model, free
+        pos = np.full(model.n_dof, -1)
+        pos[free] = np.arange(len(free))
+        self.nl = pos[_nonlinear_dofs(model)]
+        if np.any(self.nl < 0):
+            raise ValueError("the brake DOF lies among the nonlinear DOFs")
+        self.Binv = None
+
+    def _tangent(self, T_nl):
+        T = self.model.K_dense[np.ix_(self.free, self.free)]
+        T[np.ix_(self.nl, self.nl)] = T_nl
+        return T
+
+    def set_base(self, T_nl):
+        """Invert the tangent with nonlinear block ``T_nl`` as the base."""
+        self.Binv = np.linalg.inv(self._tangent(T_nl))
+        self.Z = np.ascontiguousarray(self.Binv[:, self.nl])
+        self.Y = self.Z[self.nl]
+        self.B_nl = T_nl.copy()
+
+    def solve(self, T_nl, rhs):
+        """T⁻¹ rhs (free DOFs) for the tangent with nonlinear block ``T_nl``."""
+        if self.Binv is None:
+            return np.linalg.solve(self._tangent(T_nl), rhs)
+        w = self.Binv @ rhs
+        delta = T_nl - self.B_nl
+        c = np.linalg.solve(np.eye(len(self.nl)) + delta @ self.Y, delta @ w[self.nl])
+        return w - self.Z @ c
 
 
 def static_state(model: Model, omega1: float, theta1: float, U0, F_ext, *, backend="numpy",
-                 tol=1e-12, max_iter=60):
+                 tol=1e-12, max_iter=60, newton=None):
     """Newton-Raphson with the contact active set on the full model at one angle.
 
     The brake θ_z is held. Converges when the increment is below ``tol`` times
     the clearance scale (m) and the residual below 1e-9 of the load scale.
-    Returns (U, MeshState, F_b (nb, 2), J_b (nb, 2, 4), iterations).
+    ``newton``: a :class:`_NewtonMatrix` to solve with, kept across the
+    positions of a static solution (the first converged tangent becomes its
+    base). Returns (U, MeshState, F_b (nb, 2), J_b (nb, 2, 4), iterations).
     """
     fixed = brake_dof(model)
     free = np.setdiff1d(np.arange(model.n_dof), [fixed])
+    newton = newton or _NewtonMatrix(model, free)
     U = np.array(U0, dtype=float)
     U[fixed] = 0.0
     load_scale = max(np.abs(F_ext).max(), 1.0)
     length_scale = min(b.bearing.clearance for b in model.bearings)
     for it in range(1, max_iter + 1):
-        r, T, st, F, J = _assemble(model, U, theta1, omega1, F_ext, backend)
-        du = _damped_step(model, U, free, T, r, length_scale)
+        r, T_nl, st, F, J = _assemble(model, U, theta1, omega1, F_ext, backend)
+        du = _damped_step(model, U, free, newton.solve(T_nl, -r[free]), length_scale)
         U[free] += du
         if np.abs(du).max() < tol * length_scale * 1e3 and np.abs(r[free]).max() < 1e-9 * load_scale:
-            r, T, st, F, J = _assemble(model, U, theta1, omega1, F_ext, backend)
+            r, T_nl, st, F, J = _assemble(model, U, theta1, omega1, F_ext, backend)
+            if newton.Binv is None:
+                newton.set_base(T_nl)
             return U, st, F, J, it
     raise StaticError(f"static Newton did not converge at θ1 = {theta1:.6f} rad, "
                       f"{omega1 * 60 / (2 * np.pi):.1f} rpm after {max_iter} iterations: "
                       f"residual {np.abs(r[free]).max():.3e} N, last increment {np.abs(du).max():.3e} m")
 
 
-def _damped_step(model, U, free, T, r, length_scale):
-    """Newton increment, shortened so that no journal moves more than a fifth of
-    its clearance in one iteration and no journal leaves the clearance."""
-    du = np.linalg.solve(T[np.ix_(free, free)], -r[free])
+def _damped_step(model, U, free, du, length_scale):
+    """The Newton increment ``du`` (free DOFs), shortened so that no journal moves
+    more than a fifth of its clearance in one iteration and no journal leaves
+    the clearance."""
     full = np.zeros_like(U)
     full[free] = du
     scale = 1.0
@@ -278,12 +341,16 @@ def solve_static(model: Model, speed_rpm: float, *, n_positions: int = 24,
     F_ext = static_loads(model)
     f_mesh, rot = _rigid_mesh_load(model, 0.0, backend)
     X_R, tilts = _rigid_body_position(model, omega1, F_ext, f_mesh, backend)
-    U, st0, F, J, it = static_state(model, omega1, 0.0, X_R + rot, F_ext, backend=backend)
+    fixed = brake_dof(model)
+    newton = _NewtonMatrix(model, np.setdiff1d(np.arange(model.n_dof), [fixed]))
+    U, st0, F, J, it = static_state(model, omega1, 0.0, X_R + rot, F_ext, backend=backend,
+                                    newton=newton)
     theta = np.arange(n_positions) * model.mesh.mesh_angle / n_positions
     te, fm, km = np.empty(n_positions), np.empty(n_positions), np.empty(n_positions)
     Ui = U.copy()
     for i, th in enumerate(theta):
-        Ui, st, _, _, _ = static_state(model, omega1, th, Ui, F_ext, backend=backend)
+        Ui, st, _, _, _ = static_state(model, omega1, th, Ui, F_ext, backend=backend,
+                                       newton=newton)
         te[i] = transmission_error(model, Ui)
         fm[i], km[i] = st.total_force, st.mesh_stiffness
     omegas = _journal_speeds(model, omega1)
