@@ -206,3 +206,41 @@ def test_quasi_static_te_is_mesh_periodic(spur):
     assert res.transmission_error_ptp > 0
     # spur, unmodified: the mesh stiffness curve has single- and double-pair zones
     assert res.mesh_stiffness_curve.max() / res.mesh_stiffness_curve.min() > 1.5
+
+
+def test_woodbury_positions_equal_dense_newton(spur, monkeypatch):
+    """The positions along the mesh period solved by Woodbury about the first
+    converged tangent (static._NewtonMatrix) give the transmission error, mesh
+    force and stiffness curves of dense Newton solves at every iteration."""
+    import tgear.static as static
+    model, fast = spur
+    monkeypatch.setattr(static._NewtonMatrix, "set_base", lambda self, T_nl: None)
+    dense = solve_static(model, fast.speed_rpm, n_positions=len(fast.theta1))
+    te = np.ptp(dense.transmission_error)
+    assert np.max(np.abs(fast.transmission_error - dense.transmission_error)) < 1e-9 * te
+    for name in ("mesh_force_curve", "mesh_stiffness_curve", "displacement"):
+        a, b = getattr(fast, name), getattr(dense, name)
+        assert np.max(np.abs(a - b)) < 1e-9 * np.max(np.abs(b)), name
+
+
+def test_newton_matrix_woodbury_solve_equals_the_dense_solve(spur):
+    """_NewtonMatrix.solve about a base tangent, for a tangent whose nonlinear block
+    differs (mesh stiffness and journal blocks changed), equals the dense solve
+    (the identity itself, not only the converged Newton state)."""
+    import tgear.static as static
+    model, res = spur
+    free = np.setdiff1d(np.arange(model.n_dof), [brake_dof(model)])
+    r, T_nl, *_ = static._assemble(model, res.displacement, 0.0, res.speed_rpm * np.pi / 30,
+                                   static_loads(model), "numpy")
+    nm = static._NewtonMatrix(model, free)
+    dense_first = nm.solve(T_nl, -r[free])          # no base yet: the dense solve
+    nm.set_base(T_nl)
+    rng = np.random.default_rng(5)
+    E = rng.standard_normal(T_nl.shape)
+    T1 = T_nl + 0.05 * np.abs(T_nl).max() * (E + E.T) / 2
+    rhs = rng.standard_normal(len(free))
+    T = model.K_dense[np.ix_(free, free)]
+    T[np.ix_(nm.nl, nm.nl)] = T1
+    ref = np.linalg.solve(T, rhs)
+    assert np.max(np.abs(nm.solve(T1, rhs) - ref)) < 1e-8 * np.max(np.abs(ref))
+    assert np.max(np.abs(nm.solve(T_nl, -r[free]) - dense_first)) < 1e-8 * np.max(np.abs(dense_first))
