@@ -19,7 +19,8 @@ EXIT_BAD_INPUT = 2
 # speeds per lock-step batch of `tgear demo`: 1, one at a time per worker. Since the
 # Taichi launches are prepared (session 4) the one-speed driver beats the full-size
 # batch, whose per-speed matrices stream from memory: the demo took 220 s unbatched
-# against 290 s with 8 (README); batches pay off with the reduced structure.
+# against 290 s with 8; with the one-launch forces (session 5) 112 s unbatched, and
+# the config-step sweep bench has the batch at 0.62× the one-speed driver (README).
 DEMO_BATCH = 1
 EXIT_NUMERICAL = 1
 
