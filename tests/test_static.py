@@ -240,7 +240,22 @@ def test_newton_matrix_woodbury_solve_equals_the_dense_solve(spur):
     T1 = T_nl + 0.05 * np.abs(T_nl).max() * (E + E.T) / 2
     rhs = rng.standard_normal(len(free))
     T = model.K_dense[np.ix_(free, free)]
-    T[np.ix_(nm.nl, nm.nl)] = T1
+    T[np.ix_(nm.nl, nm.nl)] = nm._block(T1)
     ref = np.linalg.solve(T, rhs)
     assert np.max(np.abs(nm.solve(T1, rhs) - ref)) < 1e-8 * np.max(np.abs(ref))
     assert np.max(np.abs(nm.solve(T_nl, -r[free]) - dense_first)) < 1e-8 * np.max(np.abs(dense_first))
+
+
+@pytest.mark.parametrize("override", [{"couplings.brake_position_mm": 320.0},
+                                      {"bearing.0.position_mm": 320.0}])
+def test_brake_or_bearing_on_a_gear_body_node(override, monkeypatch):
+    """The brake DOF or a journal among the gear-body nodes (config-valid layouts):
+    the nonlinear block counts each DOF once and leaves the held brake out; the
+    Woodbury positions equal dense Newton solves."""
+    import tgear.static as static
+    model = build_model(tgear.load_config("paper_spur", overrides=override))
+    fast = solve_static(model, SPEED, n_positions=4)
+    monkeypatch.setattr(static._NewtonMatrix, "set_base", lambda self, T_nl: None)
+    dense = solve_static(model, SPEED, n_positions=4)
+    te = np.ptp(dense.transmission_error)
+    assert np.max(np.abs(fast.transmission_error - dense.transmission_error)) < 1e-9 * te

@@ -298,10 +298,12 @@ def bench_startup(repeats: int = 3) -> dict:
 
 SWEEP_VARIANTS = (("serial", 0, None, 1), ("batch", 16, None, 1),
                   ("serial_reduced", 0, 24e3, 1), ("batch_reduced", 32, 24e3, 1),
-                  ("batch_reduced_2_workers", 16, 24e3, 2))
+                  ("batch_reduced_2_workers", 8, 24e3, 2))
 """(name, batch size (0: one speed at a time), reduction cutoff in Hz or None, worker
 processes (1: this process; more: a spawn process pool, each worker sweeping its
-chunks of speeds))."""
+chunks of speeds: 2 chunks per worker, so 32 speeds on 2 workers are chunks of 8)).
+A serial sweep on 2 workers measured 108 µs per speed-step (reduced) against 102 for
+batches of 8 there (2026-12-13)."""
 
 
 def bench_sweep(n_speeds=32, *, config="paper_spur", speed_range=SWEEP_SPEEDS,
@@ -321,7 +323,7 @@ def bench_sweep(n_speeds=32, *, config="paper_spur", speed_range=SWEEP_SPEEDS,
     their start-up). ``setup_s_per_speed`` (static solution, linearisation,
     reduction; the median of 3 speeds) is timed apart, and
     ``us_per_speed_step_stepping`` is the wall time less the set-ups (shared by
-    the workers) over the steps. The first variant's numbers are also the
+    the workers; the workers' start-up stays in) over the steps. The first variant's numbers are also the
     section's top-level fields; ``speedup`` of a variant is the first variant's
     wall time over its own, and ``max_rel_diff_R`` its largest relative
     difference of R from the first's.
@@ -354,7 +356,7 @@ def bench_sweep(n_speeds=32, *, config="paper_spur", speed_range=SWEEP_SPEEDS,
             wall = time.perf_counter() - t
         finally:
             if pool is not None:
-                pool.shutdown()
+                pool.shutdown(cancel_futures=True)
         ok = ds.status.values == "ok"
         revs = ds.transient_revolutions.values[ok] + record_revolutions
         steps = np.rint(revs * z1 * ds.time_steps_per_mesh.values[ok]).astype(int)

@@ -121,61 +121,66 @@ def _bearing_state(site, U, F, J, omega) -> BearingState:
 
 def _assemble(model: Model, U, theta1, omega1, F_ext, backend):
     """Residual K U + f_M − F_b − F_ext and the tangent's block on the nonlinear
-    DOFs (mesh, then journals: :func:`_nonlinear_dofs`), K + K_M + K_b there (the
-    tangent equals K elsewhere)."""
+    DOFs (:func:`_nonlinear_dofs`: the mesh and journal DOFs, each once), K + K_M +
+    K_b there (the tangent equals K elsewhere)."""
     K = model.K_dense
     r = K @ U - F_ext
     mesh = model.mesh
     st = mesh.evaluate(U, theta1, backend=backend)
     nl = _nonlinear_dofs(model)
-    nm = len(mesh.dofs)
     T_nl = K[np.ix_(nl, nl)]
     r[mesh.dofs] += st.gen_force
-    T_nl[:nm, :nm] += st.K
+    m = np.searchsorted(nl, mesh.dofs)
+    T_nl[np.ix_(m, m)] += st.K
     F, J = bearing_terms(model, U, None, omega1, backend=backend)
     d = model.bearing_dofs
     for i in range(len(model.bearings)):
         r[d[i]] -= F[i]
-        j = nm + 2 * i
-        T_nl[j:j + 2, j:j + 2] -= J[i, :, :2]
+        j = np.searchsorted(nl, d[i])
+        T_nl[np.ix_(j, j)] -= J[i, :, :2]
     return r, T_nl, st, F, J
 
 
 def _nonlinear_dofs(model: Model) -> np.ndarray:
-    """The mesh DOFs, then (u_x, u_y) of each journal (where the tangent is not K)."""
-    return np.concatenate([model.mesh.dofs, model.bearing_dofs.ravel()])
+    """The mesh and journal DOFs (where the tangent is not K), sorted, each once
+    (a bearing may sit on a gear-body node)."""
+    return np.unique(np.concatenate([model.mesh.dofs, model.bearing_dofs.ravel()]))
 
 
 class _NewtonMatrix:
     """Solves with the static Newton matrix T = K + K_M + K_b on the free DOFs.
 
-    T differs from K only on the block of the nonlinear DOFs (mesh, journals).
-    Until a base is set each solve is a dense one. With a base B (the converged
-    tangent of a static state: :meth:`set_base`, inverted once; Z = B⁻¹P,
-    Y = PᵀZ), T = B + P Δ Pᵀ and each solve is, by the Sherman–Morrison–Woodbury
-    identity in the form without Δ⁻¹,
+    T differs from K only on the block of the nonlinear DOFs (mesh, journals; the
+    held brake DOF left out if it is one of them). Until a base is set each solve
+    is a dense one. With a base B (the converged tangent of a static state:
+    :meth:`set_base`, inverted once; Z = B⁻¹P, Y = PᵀZ), T = B + P Δ Pᵀ and each
+    solve is, by the Sherman–Morrison–Woodbury identity in the form without Δ⁻¹,
 
         T⁻¹ r = w − Z (I + Δ Y)⁻¹ Δ w_S,   w = B⁻¹ r,
 
-    one n × n product and one s × s solve instead of an n × n factorisation
-    (Hager, "Updating the inverse of a matrix", SIAM Review 31 (1989), eq. (1.1)).
-    The positions of a static solution along the mesh period start from the
-    converged state at θ1 = 0, so Δ stays small there. (The first solve, from the
-    rigid-body position with the mesh barely loaded, stays dense: its tangent
-    can be nearly singular.)"""
+    one n × n product and s × s work instead of an n × n factorisation (Hager,
+    "Updating the inverse of a matrix", SIAM Review 31 (1989), eq. (1.1)). The
+    positions of a static solution along the mesh period start from the converged
+    state at θ1 = 0, so Δ stays small there. (The first solve, from the rigid-body
+    position with the mesh barely loaded, stays dense: its tangent can be nearly
+    singular.) A poor base costs iterations, never accuracy: convergence is judged
+    on the true residual."""
 
     def __init__(self, model: Model, free):
         self.model, self.free = model, free
         pos = np.full(model.n_dof, -1)
         pos[free] = np.arange(len(free))
-        self.nl = pos[_nonlinear_dofs(model)]
-        if np.any(self.nl < 0):
-            raise ValueError("the brake DOF lies among the nonlinear DOFs")
+        at = pos[_nonlinear_dofs(model)]
+        self.keep = np.flatnonzero(at >= 0)       # rows of T_nl on free DOFs
+        self.nl = at[self.keep]
         self.Binv = None
+
+    def _block(self, T_nl):
+        return T_nl[np.ix_(self.keep, self.keep)]
 
     def _tangent(self, T_nl):
         T = self.model.K_dense[np.ix_(self.free, self.free)]
-        T[np.ix_(self.nl, self.nl)] = T_nl
+        T[np.ix_(self.nl, self.nl)] = self._block(T_nl)
         return T
 
     def set_base(self, T_nl):
@@ -183,14 +188,14 @@ class _NewtonMatrix:
         self.Binv = np.linalg.inv(self._tangent(T_nl))
         self.Z = np.ascontiguousarray(self.Binv[:, self.nl])
         self.Y = self.Z[self.nl]
-        self.B_nl = T_nl.copy()
+        self.B_nl = self._block(T_nl)
 
     def solve(self, T_nl, rhs):
         """T⁻¹ rhs (free DOFs) for the tangent with nonlinear block ``T_nl``."""
         if self.Binv is None:
             return np.linalg.solve(self._tangent(T_nl), rhs)
         w = self.Binv @ rhs
-        delta = T_nl - self.B_nl
+        delta = self._block(T_nl) - self.B_nl
         c = np.linalg.solve(np.eye(len(self.nl)) + delta @ self.Y, delta @ w[self.nl])
         return w - self.Z @ c
 
@@ -207,6 +212,7 @@ def static_state(model: Model, omega1: float, theta1: float, U0, F_ext, *, backe
     """
     fixed = brake_dof(model)
     free = np.setdiff1d(np.arange(model.n_dof), [fixed])
+    keep_base = newton is not None
     newton = newton or _NewtonMatrix(model, free)
     U = np.array(U0, dtype=float)
     U[fixed] = 0.0
@@ -218,7 +224,7 @@ def static_state(model: Model, omega1: float, theta1: float, U0, F_ext, *, backe
         U[free] += du
         if np.abs(du).max() < tol * length_scale * 1e3 and np.abs(r[free]).max() < 1e-9 * load_scale:
             r, T_nl, st, F, J = _assemble(model, U, theta1, omega1, F_ext, backend)
-            if newton.Binv is None:
+            if keep_base and newton.Binv is None:
                 newton.set_base(T_nl)
             return U, st, F, J, it
     raise StaticError(f"static Newton did not converge at θ1 = {theta1:.6f} rad, "
