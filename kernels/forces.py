@@ -145,7 +145,7 @@ def _build():
     from .runtime import check_finite, debug_enabled
     H = mesh_kernels._H
     body = mesh_kernels._get_kernel()
-    chunk_points, assemble = body.chunk_points, body.assemble
+    chunk_points, assemble, out_row = body.chunk_points, body.assemble, body.out_row
     f64, i32 = ti.f64, ti.i32
     nd1 = ti.types.ndarray(dtype=f64, ndim=1)
     nd2 = ti.types.ndarray(dtype=f64, ndim=2)
@@ -189,8 +189,7 @@ def _build():
         ti.loop_config(serialize=True)
         for b in range(m):
             if ti.static(has_mesh):
-                n_out = (wm.shape[0] - ti.cast(wm[H["n_static"]], i32)) // m - (1 + nm)
-                ob = ti.cast(wm[H["n_static"]], i32) + m * (1 + nm) + b * n_out
+                ob = out_row(wm, m, b, 0)
                 for i in range(nm):
                     io[b, o_f + i] = wm[ob + 1 + i]
             st = 0.0

@@ -252,18 +252,30 @@ def _build(ti):
         return s
 
     @ti.func
-    def out_size(n_m, n_p, n_c, n_s, n_k, need_K):
-        """Length of a state's output row (:func:`_out_layout`)."""
-        return 1 + n_m + need_K * n_m * n_m + 3 * n_p + PART * n_c + SCRATCH + 3 * n_s + n_k + 2
+    def row_layout(w: ti.template(), need_K):
+        """Offsets in a state's output row, as :func:`_out_layout`: [K_M, Δ, f, k,
+        chunk partials, scratch, slice sums, line forces, the row's length]."""
+        n_m = ti.cast(w[H["n_m"]], i32)
+        n_s = ti.cast(w[H["n_s"]], i32)
+        n_k = ti.cast(w[H["n_k"]], i32)
+        n_p = n_k * n_s
+        o = ti.Vector.zero(i32, 9)
+        o[0] = 1 + n_m
+        o[1] = o[0] + need_K * n_m * n_m
+        o[2] = o[1] + n_p
+        o[3] = o[2] + n_p
+        o[4] = o[3] + n_p
+        o[5] = o[4] + PART * ti.cast(w[H["n_c"]], i32)
+        o[6] = o[5] + SCRATCH
+        o[7] = o[6] + 3 * n_s
+        o[8] = o[7] + n_k + 2
+        return o
 
     @ti.func
     def out_row(w: ti.template(), nb, b, need_K):
         """Where state b's output row starts in the work array."""
-        n_m = ti.cast(w[H["n_m"]], i32)
-        n_p = ti.cast(w[H["n_k"]], i32) * ti.cast(w[H["n_s"]], i32)
-        n_O = out_size(n_m, n_p, ti.cast(w[H["n_c"]], i32), ti.cast(w[H["n_s"]], i32),
-                       ti.cast(w[H["n_k"]], i32), need_K)
-        return ti.cast(w[H["n_static"]], i32) + nb * (1 + n_m) + b * n_O
+        n_X = 1 + ti.cast(w[H["n_m"]], i32)
+        return ti.cast(w[H["n_static"]], i32) + nb * n_X + b * row_layout(w, need_K)[8]
 
     @ti.func
     def chunk_points(w: ti.template(), nb, b, c, need_K):
@@ -284,17 +296,12 @@ def _build(ti):
         o_tab = ti.cast(w[H["o_tab"]], i32)
         o_e1 = ti.cast(w[H["o_e1"]], i32)
         o_e2 = ti.cast(w[H["o_e2"]], i32)
-        n_m = ti.cast(w[H["n_m"]], i32)
-        n_c = ti.cast(w[H["n_c"]], i32)
-        n_X = 1 + n_m
+        n_X = 1 + ti.cast(w[H["n_m"]], i32)
         o_X = ti.cast(w[H["n_static"]], i32)
-        n_p = n_k * n_s
         ob = out_row(w, nb, b, need_K)
-        o_d = ob + 1 + n_m + need_K * n_m * n_m
-        o_f = o_d + n_p
-        o_k = o_f + n_p
-        o_part = o_k + n_p
-        o_S = o_part + PART * n_c + SCRATCH
+        lay = row_layout(w, need_K)
+        o_d, o_f, o_k = ob + lay[1], ob + lay[2], ob + lay[3]
+        o_part, o_S = ob + lay[4], ob + lay[6]
         cb = o_chunk + CHUNK * c
         j0 = ti.cast(w[cb], i32)
         j1 = ti.cast(w[cb + 1], i32)
@@ -364,15 +371,12 @@ def _build(ti):
         n_k = ti.cast(w[H["n_k"]], i32)
         n_m = ti.cast(w[H["n_m"]], i32)
         n_g = ti.cast(w[H["n_g"]], i32)
-        n_c = ti.cast(w[H["n_c"]], i32)
         o_group = ti.cast(w[H["o_group"]], i32)
         n_p = n_k * n_s
         ob = out_row(w, nb, b, need_K)
-        o_K = ob + 1 + n_m
-        o_d = o_K + need_K * n_m * n_m
-        o_part = o_d + 3 * n_p
-        o_w = o_part + PART * n_c
-        o_L = o_w + SCRATCH + 3 * n_s
+        lay = row_layout(w, need_K)
+        o_K, o_d, o_part = ob + lay[0], ob + lay[1], ob + lay[4]
+        o_w, o_L = ob + lay[5], ob + lay[7]
         for i in range(n_m):
             w[ob + 1 + i] = 0.0
         if need_K:
@@ -453,7 +457,7 @@ def _build(ti):
     launch.kernel = contact     # the Taichi kernel itself (prepared launches)
     # the loop bodies, for kernels that evaluate the mesh among other things
     # (tgear.kernels.forces)
-    launch.chunk_points, launch.assemble = chunk_points, assemble
+    launch.chunk_points, launch.assemble, launch.out_row = chunk_points, assemble, out_row
     return launch
 
 
