@@ -39,7 +39,8 @@ from __future__ import annotations
 import numpy as np
 
 from .dynamics import (EVENT_EPS, SimulationError, Trajectory, DivergenceMonitor,
-                       restart_time, run_schedule, tangent_basis, vibration_energy)
+                       contact_loss, restart_time, run_schedule, tangent_basis,
+                       vibration_energy)
 
 __all__ = ["run_batch", "batch_key"]
 
@@ -177,8 +178,7 @@ class _BatchForces:
             mw = ws.mesh_ws
             self.mesh_force[idx] = mw.total_force
             self.line_force[idx] = mw.line_force
-            n_zone, n_active = mw.counts[:, 0], mw.counts[:, 1]
-            self.loss[idx] = (n_zone - n_active) / np.maximum(n_zone, 1.0)
+            self.loss[idx] = contact_loss(mw.counts)
             self.S[idx] = mw.slice_sums
         return (ws.status > 0.0) | ~np.isfinite(ws.outputs.sum(axis=1))
 

@@ -360,6 +360,12 @@ def forces_workspace(mesh, sites, backend, m=1):
     return ForcesWorkspace(mesh, [b.bearing for b in sites], [b.spin for b in sites], m)
 
 
+def contact_loss(counts):
+    """Share of the zone's points out of contact, from the kernels' counts
+    (…, 2) [points in the zone, points in contact] (1: loss of mesh)."""
+    return (counts[..., 0] - counts[..., 1]) / np.maximum(counts[..., 0], 1.0)
+
+
 class _Forces:
     """f_S(x_S, v_S, t) of the condensed Newton: mesh + nonlinear bearings.
 
@@ -461,10 +467,7 @@ class _Forces:
     @property
     def loss(self) -> float:
         """Share of the zone's points out of contact (1: loss of mesh)."""
-        if self.mesh is None:
-            return 0.0
-        n_zone, n_active = self.ws.mesh_ws.counts[0]
-        return float((n_zone - n_active) / max(n_zone, 1.0))
+        return 0.0 if self.mesh is None else float(contact_loss(self.ws.mesh_ws.counts[0]))
 
     @property
     def separated(self) -> bool:
