@@ -81,7 +81,9 @@ class ForcesWorkspace:
     bearings : sequence of ShortBearing (empty: linear bearings)
     spins : the journal speed of each bearing per unit pinion speed
     m : number of states
-    n_mesh : length of the mesh block (mesh.n_dofs, or 0)
+
+    ``n_mesh`` is the length of the mesh block (mesh.n_dofs, or 0), ``s`` that of
+    x_S; ``params``, ``spins`` are views of ``bp``.
 
     Write θ1, ω1, x_S and v_S into :attr:`theta`, :attr:`omega`, :attr:`x`,
     :attr:`v` (views of ``io``), call :meth:`launch`, read :attr:`f`,

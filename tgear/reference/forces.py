@@ -1,9 +1,9 @@
 """NumPy twin of :mod:`tgear.kernels.forces`: the condensed Newton's nonlinear
 forces (gear mesh and short bearings) of m states.
 
-Same class, constructor, views and io layout as the kernel's
-:class:`tgear.kernels.forces.ForcesWorkspace`, computed by the twins of the
-parts: :func:`tgear.reference.mesh.mesh_contact` for the mesh and
+The kernel's :class:`tgear.kernels.forces.ForcesWorkspace` (constructor, views and
+io layout inherited) with the launch computed by the twins of the parts:
+:func:`tgear.reference.mesh.mesh_contact` for the mesh and
 :func:`tgear.reference.bearing.aligned_force` for the journals, the slice sums,
 line forces and counts by whole-array sums over the points.
 """
@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..kernels.forces import io_layout, io_views
+from ..kernels import forces as kernel_forces
 from .bearing import N_GAUSS, aligned_force
 from .mesh import mesh_contact
 
@@ -31,27 +31,17 @@ class _MeshViews:
         self.state = None
 
 
-class ForcesWorkspace:
-    """Twin of :class:`tgear.kernels.forces.ForcesWorkspace` (same parameters,
-    views and layout)."""
+class ForcesWorkspace(kernel_forces.ForcesWorkspace):
+    """Twin of :class:`tgear.kernels.forces.ForcesWorkspace`: the same parameters,
+    arrays and views (inherited), the launch computed with the NumPy twins."""
 
-    def __init__(self, mesh, bearings, spins, m: int = 1):
-        from ..bearing import pack_params
-        self.mesh = mesh
-        self.m, self.n_b = int(m), len(bearings)
-        self.n_mesh = mesh.n_dofs if mesh is not None else 0
-        self.s = self.n_mesh + 2 * self.n_b
-        self.lay = lay = io_layout(self.s, self.n_b)
-        self.io = np.zeros((self.m, lay["size"]))
-        self.params = pack_params(bearings) if self.n_b else np.zeros((0, 4))
-        self.spins = np.asarray(spins, float).reshape(self.n_b)
-        self.mesh_ws = _MeshViews(mesh, self.m) if mesh is not None else None
-        io_views(self)
+    def _mesh_workspace(self, mesh):
+        return _MeshViews(mesh, self.m)
 
     def launch(self):
         nm, nb, m = self.n_mesh, self.n_b, self.m
-        if self.mesh is not None:
-            mesh = self.mesh
+        if self.mesh_ws is not None:
+            mesh = self.mesh_ws.mesh
             st = mesh_contact(mesh, self.x[:, :nm], self.theta, need_K=False)
             self.f[:, :nm] = st.gen_force
             ka = np.where(st.active, st.stiffness, 0.0)
