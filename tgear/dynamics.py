@@ -533,8 +533,10 @@ class Trajectory:
 
 
 def _film_forces(s: DynamicSetup, U, V, forces: _Forces):
+    """Film forces on the journals (nb, 2): the last evaluation's (a reused view),
+    or those of the linearised films."""
     if s.bearing_model == "nonlinear":
-        return forces.film.copy()
+        return forces.film
     out = np.empty((len(s.model.bearings), 2))
     for i, (site, bs) in enumerate(zip(s.model.bearings, s.static.bearings)):
         d = site.dofs[:2]
@@ -708,13 +710,13 @@ def run_dynamics(s: DynamicSetup, *, record_revolutions=None, max_transient_revo
 
         t_b, fm_b, te_b, fb_b, pos_b, loss_b, lines_b = (
             buf[key] for key in ("t", "fm", "te", "fb", "pos", "loss", "lines"))
-        mesh_nl, film_nl = s.mesh_model == "nonlinear", s.bearing_model == "nonlinear"
+        mesh_nl = s.mesh_model == "nonlinear"
 
         def rec(k, U, V, t):
             t_b[k] = t
             fm_b[k] = forces.mesh_force if mesh_nl else _linear_mesh_force(s, U)
             te_b[k] = s.transmission_error(U)
-            fb_b[k] = forces.film if film_nl else _film_forces(s, U, V, forces)
+            fb_b[k] = _film_forces(s, U, V, forces)
             pos_b[k] = U[bd]
             loss_b[k] = forces.loss
             lines_b[k] = forces.line_force
