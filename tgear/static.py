@@ -121,13 +121,14 @@ def _bearing_state(site, U, F, J, omega) -> BearingState:
 
 def _assemble(model: Model, U, theta1, omega1, F_ext, backend):
     """Residual K U + f_M − F_b − F_ext and the tangent's block on the nonlinear
-    DOFs (:func:`_nonlinear_dofs`: the mesh and journal DOFs, each once), K + K_M +
-    K_b there (the tangent equals K elsewhere)."""
+    DOFs (:attr:`Model.nonlinear_dofs`: the mesh and journal DOFs, sorted, each once
+    — a bearing may sit on a gear-body node), K + K_M + K_b there (the tangent
+    equals K elsewhere)."""
     K = model.K_dense
     r = K @ U - F_ext
     mesh = model.mesh
     st = mesh.evaluate(U, theta1, backend=backend)
-    nl = _nonlinear_dofs(model)
+    nl = model.nonlinear_dofs
     T_nl = K[np.ix_(nl, nl)]
     r[mesh.dofs] += st.gen_force
     m = np.searchsorted(nl, mesh.dofs)
@@ -139,12 +140,6 @@ def _assemble(model: Model, U, theta1, omega1, F_ext, backend):
         j = np.searchsorted(nl, d[i])
         T_nl[np.ix_(j, j)] -= J[i, :, :2]
     return r, T_nl, st, F, J
-
-
-def _nonlinear_dofs(model: Model) -> np.ndarray:
-    """The mesh and journal DOFs (where the tangent is not K), sorted, each once
-    (a bearing may sit on a gear-body node)."""
-    return np.unique(np.concatenate([model.mesh.dofs, model.bearing_dofs.ravel()]))
 
 
 class _NewtonMatrix:
@@ -170,7 +165,7 @@ class _NewtonMatrix:
         self.model, self.free = model, free
         pos = np.full(model.n_dof, -1)
         pos[free] = np.arange(len(free))
-        at = pos[_nonlinear_dofs(model)]
+        at = pos[model.nonlinear_dofs]
         self.keep = np.flatnonzero(at >= 0)       # rows of T_nl on free DOFs
         self.nl = at[self.keep]
         self.Binv = None
