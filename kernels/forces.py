@@ -36,13 +36,12 @@ batch's forces); a non-finite mesh block reaches the Newton residual.
 
 import numpy as np
 
-from tgear.kernels.runtime import _import_taichi, ensure_taichi
+from tgear.kernels.runtime import _import_taichi, lazy_build
 
 ti = _import_taichi()  # import only: no ti.init here
 
 __all__ = ["ForcesWorkspace", "io_layout", "io_views"]
 
-_kernel = None
 
 
 def io_layout(s: int, n_b: int) -> dict:
@@ -131,14 +130,6 @@ class ForcesWorkspace:
         self._launch()
 
 
-def _get_kernel():
-    global _kernel
-    if _kernel is None:
-        ensure_taichi()
-        _kernel = _build()
-    return _kernel
-
-
 def _build():
     """Define the kernel (after ti.init) from the mesh kernel's loop bodies and the
     bearing kernel's journal function."""
@@ -152,23 +143,73 @@ def _build():
     nd1 = ti.types.ndarray(dtype=f64, ndim=1)
     nd2 = ti.types.ndarray(dtype=f64, ndim=2)
 
-    @ti.kernel
-    def forces(wm: nd1, io: nd2, bp: nd2, nm: i32, nbear: i32,
-               has_mesh: ti.template(), serial: ti.template()):
-        m = io.shape[0]
+    @ti.func
+    def mesh_inputs(wm: ti.template(), io: ti.template(), m, b, nm):
+        """Copy state b's θ1 and mesh block of x_S into the mesh work array."""
+        o_X = ti.cast(wm[H["n_static"]], i32)
+        wm[o_X + b * (1 + nm)] = io[b, 0]
+        for i in range(nm):
+            wm[o_X + b * (1 + nm) + 1 + i] = io[b, 2 + i]
+
+    @ti.func
+    def journal(io: ti.template(), bp: ti.template(), b, k, nm, nbear):
+        """Journal k of state b: its f_S rows, −∂F/∂(x, y, ẋ, ẏ), film force, status."""
         s = nm + 2 * nbear
         o_f = 2 + 2 * s
         o_J = o_f + s
         o_film = o_J + 8 * nbear
-        o_sb = o_film + 2 * nbear
+        o = nm + 2 * k
+        r = _aligned_state(bp[k, 0], bp[k, 1], bp[k, 2], bp[k, 3], io[b, 2 + o],
+                           io[b, 3 + o], io[b, 2 + s + o], io[b, 3 + s + o],
+                           bp[k, 4] * io[b, 1])
+        io[b, o_f + o] = -r[0]
+        io[b, o_f + o + 1] = -r[1]
+        for c in ti.static(range(8)):
+            io[b, o_J + 8 * k + c] = -r[2 + c]
+        io[b, o_film + 2 * k] = r[0]
+        io[b, o_film + 2 * k + 1] = r[1]
+        io[b, o_film + 2 * nbear + k] = r[10]
+
+    @ti.func
+    def gather(wm: ti.template(), io: ti.template(), m, b, nm, nbear, has_mesh: ti.template()):
+        """State b's mesh block of f_S from the mesh row, and its status (the
+        largest journal status)."""
+        s = nm + 2 * nbear
+        o_f = 2 + 2 * s
+        o_sb = o_f + s + 10 * nbear
         if ti.static(has_mesh):
-            o_X = ti.cast(wm[H["n_static"]], i32)
+            ob = out_row(wm, m, b, 0)
+            for i in range(nm):
+                io[b, o_f + i] = wm[ob + 1 + i]
+        st = 0.0
+        for k in range(nbear):
+            st = ti.max(st, io[b, o_sb + k])
+        io[b, o_sb + nbear] = st
+
+    @ti.func
+    def state_forces(wm: ti.template(), io: ti.template(), bp: ti.template(), m, b, nm,
+                     nbear, has_mesh: ti.template()):
+        """Everything of one launch for state b alone, serially (for kernels that
+        evaluate the forces inside their own loop over states: :mod:`tgear.kernels.march`)."""
+        if ti.static(has_mesh):
+            mesh_inputs(wm, io, m, b, nm)
+            n_c = ti.cast(wm[H["n_c"]], i32)
+            for c in range(n_c):
+                chunk_points(wm, m, b, c, 0)
+            assemble(wm, m, b, 0)
+        for k in range(nbear):
+            journal(io, bp, b, k, nm, nbear)
+        gather(wm, io, m, b, nm, nbear, has_mesh)
+
+    @ti.kernel
+    def forces(wm: nd1, io: nd2, bp: nd2, nm: i32, nbear: i32,
+               has_mesh: ti.template(), serial: ti.template()):
+        m = io.shape[0]
+        if ti.static(has_mesh):
             n_c = ti.cast(wm[H["n_c"]], i32)
             ti.loop_config(serialize=True)
             for b in range(m):
-                wm[o_X + b * (1 + nm)] = io[b, 0]
-                for i in range(nm):
-                    wm[o_X + b * (1 + nm) + 1 + i] = io[b, 2 + i]
+                mesh_inputs(wm, io, m, b, nm)
             ti.loop_config(serialize=serial)
             for b, c in ti.ndrange(m, n_c):
                 chunk_points(wm, m, b, c, 0)
@@ -177,27 +218,10 @@ def _build():
                 assemble(wm, m, b, 0)
         ti.loop_config(serialize=serial)
         for b, k in ti.ndrange(m, nbear):
-            o = nm + 2 * k
-            r = _aligned_state(bp[k, 0], bp[k, 1], bp[k, 2], bp[k, 3], io[b, 2 + o],
-                               io[b, 3 + o], io[b, 2 + s + o], io[b, 3 + s + o],
-                               bp[k, 4] * io[b, 1])
-            io[b, o_f + o] = -r[0]
-            io[b, o_f + o + 1] = -r[1]
-            for c in ti.static(range(8)):
-                io[b, o_J + 8 * k + c] = -r[2 + c]
-            io[b, o_film + 2 * k] = r[0]
-            io[b, o_film + 2 * k + 1] = r[1]
-            io[b, o_sb + k] = r[10]
+            journal(io, bp, b, k, nm, nbear)
         ti.loop_config(serialize=True)
         for b in range(m):
-            if ti.static(has_mesh):
-                ob = out_row(wm, m, b, 0)
-                for i in range(nm):
-                    io[b, o_f + i] = wm[ob + 1 + i]
-            st = 0.0
-            for k in range(nbear):
-                st = ti.max(st, io[b, o_sb + k])
-            io[b, o_sb + nbear] = st
+            gather(wm, io, m, b, nm, nbear, has_mesh)
 
     debug = debug_enabled()
 
@@ -208,4 +232,8 @@ def _build():
             check_finite("nonlinear forces", io[:, 2 + 2 * s:], io[:, :2 + 2 * s])
 
     launch.kernel = forces
+    launch.state_forces = state_forces   # for tgear.kernels.march
     return launch
+
+
+_get_kernel = lazy_build(_build)

@@ -458,6 +458,7 @@ def _build(ti):
     # the loop bodies, for kernels that evaluate the mesh among other things
     # (tgear.kernels.forces)
     launch.chunk_points, launch.assemble, launch.out_row = chunk_points, assemble, out_row
+    launch.row_layout = row_layout
     return launch
 
 

@@ -19,7 +19,8 @@ import os
 import threading
 
 __all__ = ["ensure_taichi", "TaichiRuntimeError", "is_initialised", "debug_enabled",
-           "check_finite", "KernelOutputError", "prepared_launch", "plain_launches"]
+           "check_finite", "KernelOutputError", "prepared_launch", "plain_launches",
+           "lazy_build"]
 
 _lock = threading.Lock()
 _init_pid: int | None = None
@@ -197,3 +198,16 @@ def prepared_launch(kernel, *args, ordinary=None):
     def prepared(_keep=args):
         launch(compiled, ctx)
     return prepared
+
+
+def lazy_build(build):
+    """A function returning ``build()``, called once, after :func:`ensure_taichi`
+    (a kernel module's kernels are defined at their first use, never at import)."""
+    built = []
+
+    def get():
+        if not built:
+            ensure_taichi()
+            built.append(build())
+        return built[0]
+    return get

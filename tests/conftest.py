@@ -14,3 +14,17 @@ def taichi_runtime():
     from tgear.kernels.runtime import ensure_taichi
 
     return ensure_taichi()
+
+
+@pytest.fixture(scope="session")
+def paper_spur_model():
+    """The paper's spur set (configs/paper_spur), built once per test run."""
+    import tgear
+    return tgear.build_model(tgear.load_config("paper_spur"))
+
+
+@pytest.fixture(scope="session")
+def paper_helical_model():
+    """The paper's helical set (configs/paper_helical), built once per test run."""
+    import tgear
+    return tgear.build_model(tgear.load_config("paper_helical"))

@@ -198,11 +198,38 @@ def test_speed_the_batch_cannot_step_is_rerun_alone(spur, monkeypatch):
             self._drop(np.array([1]), "injected")
         return step(self, idx, *args)
     monkeypatch.setattr(tb._Lockstep, "step", failing)
+    monkeypatch.setattr(tb, "compiled_reason", lambda *a: "the Python steps (injection)")
     batched = sweep(spur, speeds, batch=2, **kw)
     assert list(batched.status.values) == ["ok", "ok"]
     a, b = serial.sel(speed_rpm=4000.0), batched.sel(speed_rpm=4000.0)
     assert float(a.dynamic_coefficient) == float(b.dynamic_coefficient)
     np.testing.assert_array_equal(a.bearing_reaction_rms, b.bearing_reaction_rms)
+    assert abs(float(batched.dynamic_coefficient.sel(speed_rpm=3000.0))
+               / float(serial.dynamic_coefficient.sel(speed_rpm=3000.0)) - 1) < REL
+
+
+def test_speed_the_compiled_steps_drop_is_rerun_alone(spur, monkeypatch):
+    """The same with the compiled steps: a speed dropped after a chunk is rerun by
+    the one-speed driver (its row equals the serial sweep's exactly)."""
+    import tgear.march as tm
+    kw = dict(steps_per_mesh=16, max_transient_revolutions=1, record_revolutions=1,
+              critical_speeds=False)
+    speeds = [3000.0, 4000.0]
+    serial = sweep(spur, speeds, **kw)
+    advance = tm.CompiledSteps.advance
+    calls = {"n": 0}
+
+    def failing(self, idx, n0, N):
+        rows = advance(self, idx, n0, N)
+        calls["n"] += 1
+        if calls["n"] == 1:
+            self.ls._drop(np.array([1]), "injected")
+        return rows
+    monkeypatch.setattr(tm.CompiledSteps, "advance", failing)
+    batched = sweep(spur, speeds, batch=2, **kw)
+    assert calls["n"] > 1 and list(batched.status.values) == ["ok", "ok"]
+    a, b = serial.sel(speed_rpm=4000.0), batched.sel(speed_rpm=4000.0)
+    assert float(a.dynamic_coefficient) == float(b.dynamic_coefficient)
     assert abs(float(batched.dynamic_coefficient.sel(speed_rpm=3000.0))
                / float(serial.dynamic_coefficient.sel(speed_rpm=3000.0)) - 1) < REL
 

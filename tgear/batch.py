@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .march import compiled_reason
 from .dynamics import (EVENT_EPS, SimulationError, Trajectory, DivergenceMonitor,
                        contact_loss, restart_time, run_schedule, tangent_basis,
                        vibration_energy)
@@ -471,6 +472,8 @@ class _Records:
         self.rec = dict(t=np.zeros((B, n_rec)), fm=np.zeros((B, n_rec)), te=np.zeros((B, n_rec)),
                         fb=np.zeros((B, n_rec, nb, 2)), pos=np.zeros((B, n_rec, nb, 2)),
                         loss=np.zeros((B, n_rec)), lines=np.zeros((B, n_rec, nl)))
+        from .march import out_layout
+        self.lay = out_layout(nb, nl)
         self.linear_bearings = s0.bearing_model != "nonlinear"
         if self.linear_bearings:
             self.load = np.array([[bs.load for bs in s.static.bearings] for s in setups])
@@ -484,38 +487,64 @@ class _Records:
                                  ) * np.cos(pair.base_helix_angle)
             self.te0 = np.array([s.transmission_error(s.U0) for s in setups])
 
-    def film(self, idx, U, V, forces):
+    def step_rows(self, idx, ls, t, peak):
+        """The output rows (m, 1, n_out) of the step the Python lock-step has just
+        taken (:func:`tgear.march.out_layout`, as the compiled steps give them)."""
+        lay, fo, nb = self.lay, ls.forces, len(self.bd)
+        U, V = ls.U[idx], ls.V[idx]
+        row = np.zeros((len(idx), lay["size"]))
+        row[:, lay["t"]] = t
+        row[:, lay["fm"]] = fo.mesh_force[idx]
+        row[:, lay["te"]] = self.te(U)
+        row[:, lay["film"]:lay["pos"]] = fo.film[idx].reshape(len(idx), -1)
+        row[:, lay["pos"]:lay["vel"]] = U[:, self.bd].reshape(len(idx), -1)
+        row[:, lay["vel"]:lay["vel"] + 2 * nb] = V[:, self.bd].reshape(len(idx), -1)
+        row[:, lay["loss"]] = fo.loss[idx]
+        row[:, lay["lines"]:lay["peak"]] = fo.line_force[idx]
+        row[:, lay["peak"]] = peak
+        return row[:, None, :]
+
+    def film(self, idx, rows):
+        """Film forces (m, N, nb, 2) of output rows (m, N, n_out): the short
+        bearings', or the linearised films' about the static state."""
+        lay, nb = self.lay, len(self.bd)
+        m, N = rows.shape[:2]
         if not self.linear_bearings:
-            return forces.film[idx]
-        d = self.bd
-        return (-self.load[idx] - np.einsum("bkij,bkj->bki", self.Kb[idx], U[:, d] - self.U0b[idx])
-                - np.einsum("bkij,bkj->bki", self.Cb[idx], V[:, d]))
+            return rows[:, :, lay["film"]:lay["pos"]].reshape(m, N, nb, 2)
+        pos = rows[:, :, lay["pos"]:lay["vel"]].reshape(m, N, nb, 2) - self.U0b[idx, None]
+        vel = rows[:, :, lay["vel"]:lay["vel"] + 2 * nb].reshape(m, N, nb, 2)
+        return (-self.load[idx, None] - np.einsum("bkij,bnkj->bnki", self.Kb[idx], pos)
+                - np.einsum("bkij,bnkj->bnki", self.Cb[idx], vel))
 
-    def mesh_force(self, idx, U, forces):
+    def mesh_force(self, idx, rows):
+        """F_mesh (m, N) of output rows: the contact's, or the constant stiffness's."""
         if not self.linear_mesh:
-            return forces.mesh_force[idx]
-        return self.F0[idx] + self.kbar[idx] * (self.te(U) - self.te0[idx])
+            return rows[:, :, self.lay["fm"]]
+        return self.F0[idx, None] + self.kbar[idx, None] * (rows[:, :, self.lay["te"]]
+                                                            - self.te0[idx, None])
 
-    def window(self, idx, k, ls):
-        U, V = ls.U[idx], ls.V[idx]
-        self.win_fm[idx, k] = self.mesh_force(idx, U, ls.forces)
-        self.win_fb[idx, k] = self.film(idx, U, V, ls.forces)
+    def window(self, idx, k, rows):
+        """Rows (m, N) into the transient windows at positions k (N,)."""
+        self.win_fm[idx[:, None], k] = self.mesh_force(idx, rows)
+        self.win_fb[idx[:, None], k] = self.film(idx, rows)
 
-    def record(self, idx, k, t, ls):
-        U, V = ls.U[idx], ls.V[idx]
-        r = self.rec
-        r["t"][idx, k] = t
-        r["fm"][idx, k] = self.mesh_force(idx, U, ls.forces)
-        r["te"][idx, k] = self.te(U)
-        r["fb"][idx, k] = self.film(idx, U, V, ls.forces)
-        r["pos"][idx, k] = U[:, self.bd]
-        r["loss"][idx, k] = ls.forces.loss[idx]
-        r["lines"][idx, k] = ls.forces.line_force[idx]
+    def record(self, idx, k, rows):
+        """Rows (m, N) into the records at positions k (m, N)."""
+        r, lay, nb = self.rec, self.lay, len(self.bd)
+        m, N = rows.shape[:2]
+        i = idx[:, None]
+        r["t"][i, k] = rows[:, :, lay["t"]]
+        r["fm"][i, k] = self.mesh_force(idx, rows)
+        r["te"][i, k] = rows[:, :, lay["te"]]
+        r["fb"][i, k] = self.film(idx, rows)
+        r["pos"][i, k] = rows[:, :, lay["pos"]:lay["vel"]].reshape(m, N, nb, 2)
+        r["loss"][i, k] = rows[:, :, lay["loss"]]
+        r["lines"][i, k] = rows[:, :, lay["lines"]:lay["peak"]]
 
 
 def run_batch(setups, *, record_revolutions=None, max_transient_revolutions=None,
               steady_tolerance=None, min_transient_revolutions=1.0, initial=None,
-              on_finished=None, cancel=None, steady_state=None):
+              on_finished=None, cancel=None, steady_state=None, engine="auto"):
     """Integrate the speeds of ``setups`` in lock step, each until its own steady
     state, then record it — the criterion, the shooting (``steady_state``) and
     the records of :func:`tgear.dynamics.run_dynamics`, speed by speed. The
@@ -524,6 +553,11 @@ def run_batch(setups, *, record_revolutions=None, max_transient_revolutions=None
     one-speed driver reruns it and goes on with a transient).
 
     ``setups``: :class:`tgear.dynamics.DynamicSetup` with one :func:`batch_key`.
+    ``engine``: "compiled" runs the steps between two decisions (a revolution's
+    end, a record's end) in one launch (:class:`tgear.march.CompiledSteps`);
+    "python" takes them one at a time with NumPy (:class:`_Lockstep`); "auto"
+    (default) the compiled steps where they apply (:func:`tgear.march.
+    compiled_reason`: not while shooting).
     ``initial``: per speed (U, V) or None. ``on_finished(i, trajectory)`` is called
     as each speed finishes. Returns (trajectories {i: Trajectory}, failures {i:
     (rerun, message)}): ``rerun`` is True where the batch could not step the speed
@@ -569,10 +603,18 @@ def run_batch(setups, *, record_revolutions=None, max_transient_revolutions=None
             iterates[b] = np.concatenate([ls.U[b], ls.V[b]])
         ls.restart(np.arange(B), restart_time(s0, 0, ls.dt))
 
+    step_peak = np.full(B, -np.inf)      # the Python steps' largest F_mesh at events
+
     def on_event(idx):
-        r = idx[phase[idx] == 1]
-        if len(r):
-            peak[r] = np.maximum(peak[r], rec.mesh_force(r, ls.U[r], ls.forces))
+        step_peak[idx] = np.maximum(step_peak[idx], ls.forces.mesh_force[idx])
+
+    compiled = None
+    why = compiled_reason(ls, n_period) if engine != "python" else "engine='python'"
+    if why is None:
+        from .march import CompiledSteps
+        compiled = CompiledSteps(ls, per_rev)
+    elif engine == "compiled":
+        raise ValueError(f"run_batch: engine='compiled' cannot run this batch: {why}")
 
     def finish(b, n):
         if b in shot and shot[b].converged and n_rec % n_period == 0:
@@ -647,19 +689,35 @@ def run_batch(setups, *, record_revolutions=None, max_transient_revolutions=None
             break
         if cancel is not None and cancel.is_set():
             raise KeyboardInterrupt("cancelled")
-        t = _advance(ls, idx, n, on_event)
+        if compiled is not None:
+            # a chunk up to the next decision: a revolution's end or a record's end
+            N = per_rev - n % per_rev
+            r_ = idx[phase[idx] == 1]
+            if len(r_):
+                N = min(N, int(np.min(rec_start[r_] + n_rec - n)))
+            rows = compiled.advance(idx, n, N)
+        else:
+            N = 1
+            step_peak[idx] = -np.inf
+            t = _advance(ls, idx, n, on_event)
+            rows = rec.step_rows(idx, ls, t, step_peak[idx])
         keep = ls.alive[idx]
-        idx, t = idx[keep], t[keep]
-        n += 1
-        lost = (ls.forces.loss[idx] >= 1.0) & (phase[idx] != 3)   # not while shooting
-        new = lost & np.isnan(first_sep[idx])
-        first_sep[idx[new]] = t[new]
+        idx, rows = idx[keep], rows[keep]
+        steps = n + np.arange(N)          # the steps' indices (each ends at (step + 1) Δt)
+        n += N
+        t = rows[:, -1, rec.lay["t"]]
+        lost = rows[:, :, rec.lay["loss"]] >= 1.0
+        if n_period:
+            lost &= (phase[idx] != 3)[:, None]   # not while shooting
+        has = lost.any(axis=1) & np.isnan(first_sep[idx])
+        first_sep[idx[has]] = rows[has, np.argmax(lost[has], axis=1), rec.lay["t"]]
         tr, rc = phase[idx] == 0, phase[idx] == 1
-        sep_steps[idx[lost & rc]] += 1
+        sep_steps[idx[rc]] += lost[rc].sum(axis=1)
         if tr.any():
-            rec.window(idx[tr], (n - 1) % per_rev, ls)
+            rec.window(idx[tr], steps % per_rev, rows[tr])
         if rc.any():
-            rec.record(idx[rc], n - 1 - rec_start[idx[rc]], t[rc], ls)
+            rec.record(idx[rc], steps[None, :] - rec_start[idx[rc], None], rows[rc])
+            peak[idx[rc]] = np.maximum(peak[idx[rc]], rows[rc, :, rec.lay["peak"]].max(axis=1))
         for j in np.flatnonzero(rc):
             b = idx[j]
             if n - rec_start[b] >= n_rec:

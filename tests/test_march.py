@@ -1,0 +1,156 @@
+"""The compiled lock-step steps (tgear.march, tgear.kernels.march and its NumPy
+twin tgear.reference.march) against the Python lock-step (tgear.batch._Lockstep).
+
+Both run the same scheme with the same Newton decisions; the kernel sums its
+products in another order and solves with LU factors instead of inverses, so the
+trajectories agree to rounding amplified by the dynamics: observed 1e-12 on the
+mesh force and 4e-12 on the film forces over a revolution of the paper's spur
+model (reduced, imbalance on), with equal Newton evaluation counts; bound 1e-9.
+"""
+
+import numpy as np
+import pytest
+
+import tgear.batch as tb
+from tgear.batch import run_batch
+from tgear.dynamics import setup_dynamics
+from tgear.march import CompiledSteps, compiled_reason, schedule
+
+REL = 1e-9
+SERIES = ("mesh_force", "bearing_force", "journal_position", "transmission_error",
+          "line_force")
+
+
+def _rel(a, b):
+    """Largest difference relative to the largest value of a."""
+    return float(np.max(np.abs(a - b)) / np.max(np.abs(a)))
+
+
+@pytest.fixture(scope="module")
+def spur(paper_spur_model):
+    return paper_spur_model
+
+
+@pytest.fixture(scope="module")
+def helical(paper_helical_model):
+    return paper_helical_model
+
+
+@pytest.fixture(scope="module")
+def spur_reduced():
+    import tgear
+    return tgear.build_model(tgear.load_config(
+        "paper_spur", overrides={"solver.reduction_cutoff_kHz": 24}))
+
+
+def _both(model, speeds, run, **setup_kw):
+    out = {}
+    for engine in ("python", "compiled"):
+        setups = [setup_dynamics(model, v, **setup_kw) for v in speeds]
+        out[engine] = run_batch(setups, engine=engine, **run)
+    return out["python"], out["compiled"]
+
+
+def _assert_same(py, co, rel=REL):
+    (tp, fp), (tc, fc) = py, co
+    assert fp == fc == {}
+    assert sorted(tp) == sorted(tc)
+    for i in tp:
+        a, b = tp[i], tc[i]
+        assert a.steps == b.steps and a.newton_iterations == b.newton_iterations
+        np.testing.assert_array_equal(a.time, b.time)
+        for name in SERIES:
+            assert _rel(getattr(a, name), getattr(b, name)) < rel, (i, name)
+        assert abs(b.mesh_force_peak / a.mesh_force_peak - 1) < rel
+        np.testing.assert_array_equal(a.contact_loss, b.contact_loss)
+        assert a.mesh_separated_steps == b.mesh_separated_steps
+
+
+@pytest.mark.parametrize("case", ["spur_reduced", "spur", "helical"])
+def test_compiled_steps_equal_the_python_lockstep(case, request):
+    """Two speeds (one near the contact-loss resonance, where contact events are
+    resolved), a transient revolution and a recorded one at 32 steps per mesh
+    period: every recorded series, the Newton evaluation counts and the contact
+    loss agree (the imbalance is on, so the step's forcing columns are used)."""
+    model = request.getfixturevalue(case)
+    speeds = [3000.0, 5500.0] if case != "helical" else [4000.0]
+    run = dict(max_transient_revolutions=1, record_revolutions=0.5)
+    _assert_same(*_both(model, speeds, run, steps_per_mesh=32))
+
+
+def test_compiled_linear_bearings_equal_the_python_lockstep(spur_reduced):
+    """Linear bearings: only the mesh is nonlinear (no journal rows in f_S); the
+    film forces are the linearised ones from the kernel's journal states."""
+    run = dict(max_transient_revolutions=0.5, record_revolutions=0.5)
+    _assert_same(*_both(spur_reduced, [4000.0], run, steps_per_mesh=32,
+                        bearing_model="linear"))
+
+
+def test_kernel_and_numpy_twin_agree(spur_reduced):
+    """The same chunk of steps by the kernel and by its NumPy twin, from the same
+    packed arrays: the states, the step records and the Newton counts agree."""
+    outs = []
+    for backend in ("taichi", "numpy"):
+        setups = [setup_dynamics(spur_reduced, v, steps_per_mesh=16, backend=backend)
+                  for v in (3000.0, 5500.0)]
+        ls = tb._Lockstep(setups)
+        cs = CompiledSteps(ls, 200)
+        rows = cs.advance(np.array([0, 1]), 0, 200).copy()
+        rows2 = cs.advance(np.array([1]), 200, 100).copy()   # one speed, a later chunk
+        outs.append((rows, rows2, cs.state.copy(), cs.ctrl.copy()))
+    (r1, r2, st, ct), (n1, n2, nst, nct) = outs
+    assert np.all(ct[:, 1] == 0) and np.all(nct[:, 1] == 0)
+    np.testing.assert_array_equal(ct[:, 2:], nct[:, 2:])     # evaluations, keys, stores
+    assert _rel(st, nst) < REL
+    for a, b in ((r1, n1), (r2, n2)):
+        assert _rel(a, b) < REL
+
+
+def test_schedule_covers_each_step(spur):
+    """The sub-steps of every step of the mesh period tile [0, 1] in order, their
+    keys are their lengths, events restart inside and the last restarts at the
+    step's end (as tgear.batch._advance takes them)."""
+    s = setup_dynamics(spur, 5000.0, steps_per_mesh=32)
+    sched, keys = schedule(s)
+    assert keys[0] == 1.0 and len(set(keys)) == len(keys)
+    n_events = 0
+    for p in range(s.steps_per_mesh):
+        subs = sched[p, 1:1 + 6 * int(sched[p, 0])].reshape(-1, 6)
+        assert subs[0, 1] == 0.0 and subs[-1, 2] == 1.0
+        np.testing.assert_array_equal(subs[1:, 1], subs[:-1, 2])
+        for key, u0, u, shift, roff, kind in subs:
+            assert keys[int(key)] == round(u - u0, 9)
+        n_events += int(np.sum(subs[:, 5] == 1))
+        if len(subs) > 1:
+            assert subs[-1, 5] in (1, 2)
+    assert n_events == len(s.event_phases)
+
+
+def test_a_speed_the_kernel_cannot_step_leaves_the_batch(spur_reduced):
+    """A journal pushed out of its clearance (a large force added to the constant
+    loads of one speed) stops that speed inside the kernel: it leaves the batch
+    with the reason the Python lock-step gives, the other speed finishes, and its
+    trajectory equals the Python lock-step's."""
+    def setups():
+        out = [setup_dynamics(spur_reduced, v, steps_per_mesh=16) for v in (3000.0, 4000.0)]
+        jx = out[1].bearing_dofs[0, 0]
+        out[1].F_const[jx] += 5e6
+        return out
+    run = dict(max_transient_revolutions=0.5, record_revolutions=0.5)
+    tp, fp = run_batch(setups(), engine="python", **run)
+    tc, fc = run_batch(setups(), engine="compiled", **run)
+    assert sorted(tp) == sorted(tc) == [0] and sorted(fp) == sorted(fc) == [1]
+    assert fp[1] == fc[1] and fc[1][0] is True      # rerun by the one-speed driver
+    for name in SERIES:
+        assert _rel(getattr(tp[0], name), getattr(tc[0], name)) < REL
+
+
+def test_shooting_runs_the_python_lockstep(spur):
+    """The periodic steady state's shooting needs the state after each period: the
+    compiled steps refuse it (a clear message), "auto" takes the Python steps."""
+    s = [setup_dynamics(spur, 5000.0, steps_per_mesh=16, imbalance=False)]
+    ls = tb._Lockstep(s)
+    assert "shooting" in compiled_reason(ls, 16)
+    with pytest.raises(ValueError, match="engine='compiled' cannot run this batch"):
+        run_batch(s, engine="compiled", steady_state="periodic", max_transient_revolutions=2,
+                  record_revolutions=0.2)
