@@ -84,8 +84,8 @@ def test_step_sweep_profile(bench):
     for key in ("wall_s", "s_per_speed", "us_per_speed_step", "warmup_s"):
         assert positive(sw[key]), key
     assert set(sw["variants"]) == {"serial", "batch", "serial_reduced", "batch_reduced",
-                                   "batch_reduced_2_workers"}
-    assert sw["variants"]["batch_reduced_2_workers"]["workers"] == 2
+                                   "batch_reduced_python"}
+    assert sw["variants"]["batch_reduced_python"]["engine"] == "python"
     for v in sw["variants"].values():
         assert v["failed"] == 0 and positive(v["us_per_speed_step"])
         assert v["us_per_speed_step_stepping"] <= v["us_per_speed_step"]
@@ -93,7 +93,9 @@ def test_step_sweep_profile(bench):
     # the bench's short, unsettled runs (1 transient revolution) by up to ~1 %
     assert sw["variants"]["batch"]["max_rel_diff_R"] < 1e-8
     assert sw["variants"]["batch_reduced"]["max_rel_diff_R"] < 3e-2
-    assert sw["variants"]["batch_reduced_2_workers"]["max_rel_diff_R"] < 3e-2
+    # the compiled and the Python lock-step: the same scheme, R equal to rounding
+    assert abs(sw["variants"]["batch_reduced_python"]["max_rel_diff_R"]
+               - sw["variants"]["batch_reduced"]["max_rel_diff_R"]) < 1e-8
     p = result["profile"]
     assert p["top"] and all(e["ncalls"] > 0 and e["tottime_s"] >= 0 for e in p["top"])
     assert positive(p["us_per_step_unprofiled"]) and positive(p["budget_estimate_us_per_step"])

@@ -296,14 +296,17 @@ def bench_startup(repeats: int = 3) -> dict:
     return {"first_run": runs[0], "warm_median": med, "warm_runs": len(warm)}
 
 
-SWEEP_VARIANTS = (("serial", 0, None, 1), ("batch", 16, None, 1),
-                  ("serial_reduced", 0, 24e3, 1), ("batch_reduced", 32, 24e3, 1),
-                  ("batch_reduced_2_workers", 8, 24e3, 2))
+SWEEP_VARIANTS = (("serial", 0, None, 1, "auto"), ("batch", 16, None, 1, "auto"),
+                  ("serial_reduced", 0, 24e3, 1, "auto"),
+                  ("batch_reduced_python", 32, 24e3, 1, "python"),
+                  ("batch_reduced", 32, 24e3, 1, "auto"))
 """(name, batch size (0: one speed at a time), reduction cutoff in Hz or None, worker
 processes (1: this process; more: a spawn process pool, each worker sweeping its
-chunks of speeds: 2 chunks per worker, so 32 speeds on 2 workers are chunks of 8)).
-A serial sweep on 2 workers measured 108 µs per speed-step (reduced) against 102 for
-batches of 8 there (2026-12-13)."""
+chunks of speeds: 2 chunks per worker), the batch's engine ("auto": the compiled
+steps, :mod:`tgear.march`; "python": the NumPy lock-step)). Worker processes
+are left out since the steps are compiled: each worker would load the compiled
+kernel again (~12 s on a warm cache, these machines) and the kernel already
+uses both cores."""
 
 
 def bench_sweep(n_speeds=32, *, config="paper_spur", speed_range=SWEEP_SPEEDS,
@@ -339,13 +342,17 @@ def bench_sweep(n_speeds=32, *, config="paper_spur", speed_range=SWEEP_SPEEDS,
                 record_revolutions=record_revolutions, critical_speeds=False)
     t = time.perf_counter()
     _run_steps(setup_dynamics(model, speeds[0], steps_per_mesh=steps_per_mesh), 16)
+    if any(v[1] and v[4] != "python" for v in variants):   # the compiled steps' kernel
+        from .batch import run_batch
+        run_batch([setup_dynamics(model, speeds[0], steps_per_mesh=steps_per_mesh)],
+                  max_transient_revolutions=0.01, record_revolutions=0.01)
     warm = time.perf_counter() - t
     z1 = model.gear_pair.z1
     rows, base = {}, None
-    for name, batch, cutoff, workers in variants:
+    for name, batch, cutoff, workers, engine in variants:
         m = model if cutoff is None else build_model(model.config.with_overrides(
             {"solver.reduction_cutoff_kHz": cutoff / 1e3}))
-        kw = dict(opts, batch=batch) if batch else dict(opts)
+        kw = dict(opts, batch=batch, batch_engine=engine) if batch else dict(opts)
         pool = None
         if workers > 1:
             pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
@@ -369,6 +376,7 @@ def bench_sweep(n_speeds=32, *, config="paper_spur", speed_range=SWEEP_SPEEDS,
             setup.append(time.perf_counter() - t)
         setup_s = statistics.median(setup)
         row = {"batch": int(batch), "reduction_cutoff_hz": cutoff, "workers": int(workers),
+               "engine": engine if batch else None,
                "failed": int((~ok).sum()),
                "steps_per_speed": float(statistics.median(steps)) if len(steps) else 0,
                "total_steps": total, "wall_s": wall, "s_per_speed": wall / n_speeds,
@@ -786,14 +794,15 @@ def format_report(result: dict) -> str:
                   f"steps per mesh, {s['max_transient_revolutions']} + {s['record_revolutions']} "
                   f"revolutions ({s['steps_per_speed']:.0f} steps per speed, {s['failed']} failed):",
                   f"warm-up {s['warmup_s']:.1f} s", "",
-                  "| variant | batch | reduction | workers | wall (s) | s per speed "
+                  "| variant | batch | steps | reduction | workers | wall (s) | s per speed "
                   "| µs per speed-step | set-up s per speed | µs per speed-step, stepping "
                   "| speed-up | max ΔR/R | failed |",
-                  "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: "
-                  "| ---: |"]
+                  "| --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: "
+                  "| ---: | ---: |"]
         for name, v in s.get("variants", {}).items():
             cut = v["reduction_cutoff_hz"]
-            lines.append(f"| {name} | {v['batch'] or '—'} | "
+            eng = {"python": "NumPy", "auto": "compiled", None: "—"}.get(v.get("engine"), "—")
+            lines.append(f"| {name} | {v['batch'] or '—'} | {eng} | "
                          f"{'—' if cut is None else f'{cut / 1e3:g} kHz'} "
                          f"| {v.get('workers', 1)} | {v['wall_s']:.1f} "
                          f"| {v['s_per_speed']:.2f} | {v['us_per_speed_step']:.0f} "

@@ -215,9 +215,13 @@ def sweep(model, speeds_rpm, bearing_model="nonlinear", *, progress=None, cancel
     ``solver.max_time_step_us`` gives low speeds their own counts, consecutive
     speeds within ``BATCH_STEP_SPREAD`` take the largest (a finer step; the
     count used is the variable ``time_steps_per_mesh``). With equal counts the
-    results equal the one-by-one ones to rounding (tests/test_batch.py). Works
-    inside worker processes too; models with finite-length bearings run one speed
-    at a time (a warning says so).
+    results equal the one-by-one ones to rounding (tests/test_batch.py). The
+    steps between two decisions of the steady-state criterion run compiled, every
+    speed of the batch in one launch (:class:`tgear.march.CompiledSteps`; not
+    while shooting a periodic state); ``batch_engine="python"`` takes them one
+    at a time with NumPy instead (the same results to rounding,
+    tests/test_march.py). Works inside worker processes too; models with
+    finite-length bearings run one speed at a time (a warning says so).
     """
     speeds = np.atleast_1d(np.asarray(speeds_rpm, dtype=float))
     for s in speeds:
@@ -266,12 +270,13 @@ def _sweep_serial(model, speeds, bearing_model, progress, cancel, on_result, opt
         store = SweepStore(store_folder, attach=True)
     options = dict(options)
     batch = int(options.pop("batch", 0) or 0)
+    engine = options.pop("batch_engine", "auto")
     if batch > 1:
         from .batch import batchable
         why = batchable(model) if bearing_model == "nonlinear" else None
         if why is None:
             return _sweep_batched(model, speeds, bearing_model, batch, progress, cancel,
-                                  on_result, options, store)
+                                  on_result, dict(options, engine=engine), store)
         import warnings
         warnings.warn(f"batch = {batch} ignored: {why}", stacklevel=3)
     rows = []
@@ -315,7 +320,8 @@ def _failed_row(speed, exc):
 
 _SETUP_OPTIONS = ("mesh_model", "steps_per_mesh", "imbalance", "backend", "static",
                   "resolve_contact_events")
-_RUN_OPTIONS = ("record_revolutions", "max_transient_revolutions", "steady_tolerance")
+_RUN_OPTIONS = ("record_revolutions", "max_transient_revolutions", "steady_tolerance",
+                "engine")
 
 
 #: A batch shares one step count per mesh period; where ``solver.max_time_step_us``
@@ -392,8 +398,9 @@ def _sweep_batched(model, speeds, bearing_model, batch, progress, cancel, on_res
                     _, failures = run_batch(part, on_finished=finished, cancel=cancel, **run_kw)
                     for i, (rerun, message) in sorted(failures.items()):
                         speed = part[i].speed_rpm
+                        one = {k: v for k, v in options.items() if k != "engine"}
                         emit(speed, _speed_row(model, speed, bearing_model, cancel, None,
-                                               dict(options, steps_per_mesh=n_steps))[0]
+                                               dict(one, steps_per_mesh=n_steps))[0]
                              if rerun else (speed, None, "failed", message))
         except KeyboardInterrupt:
             if cancel is not None:
