@@ -257,5 +257,6 @@ def test_brake_or_bearing_on_a_gear_body_node(override, monkeypatch):
     fast = solve_static(model, SPEED, n_positions=4)
     monkeypatch.setattr(static._NewtonMatrix, "set_base", lambda self, T_nl: None)
     dense = solve_static(model, SPEED, n_positions=4)
-    te = np.ptp(dense.transmission_error)
+    # the scale: the TE itself (with the brake on the gear body the TE is constant)
+    te = np.max(np.abs(dense.transmission_error))
     assert np.max(np.abs(fast.transmission_error - dense.transmission_error)) < 1e-9 * te

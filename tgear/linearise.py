@@ -57,11 +57,9 @@ def mean_mesh_stiffness(model, static, backend="numpy") -> np.ndarray:
     """K̄_M (n_dof, n_dof): the mesh tangent at the static displacement, averaged
     over the pinion positions of the static solution (one mesh period)."""
     mesh = model.mesh
-    U = static.displacement
-    Km = np.zeros((mesh.n_dofs, mesh.n_dofs))
-    for th in static.theta1:
-        Km += mesh.evaluate(U, th, backend=backend).K
-    Km /= len(static.theta1)
+    theta = np.asarray(static.theta1, dtype=float)
+    q = np.repeat(static.displacement[mesh.dofs][None], len(theta), axis=0)
+    Km = mesh.evaluate(q, theta, backend=backend).K.mean(axis=0)
     K = np.zeros((model.n_dof, model.n_dof))
     K[np.ix_(mesh.dofs, mesh.dofs)] = Km
     return K

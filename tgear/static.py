@@ -91,20 +91,24 @@ def _journal_speeds(model: Model, omega1: float) -> np.ndarray:
 
 
 def bearing_terms(model: Model, U, V, omega1, params=None, backend="numpy"):
-    """Film forces on the journals and their Jacobians at displacement U, velocity V.
+    """Film forces on the journals and their Jacobians at displacement U, velocity V
+    (n_dof,), or at m states U, V (m, n_dof).
 
-    Returns F (nb, 2) and J (nb, 2, 4) = ∂F/∂(x, y, ẋ, ẏ).
+    Returns F (nb, 2) and J (nb, 2, 4) = ∂F/∂(x, y, ẋ, ẏ); (nb, m, 2) and
+    (nb, m, 2, 4) for m states.
     """
     d = model.bearing_dofs
-    states = np.empty((len(model.bearings), 1, 5))
-    states[:, 0, 0:2] = U[d]
-    states[:, 0, 2:4] = 0.0 if V is None else V[d]
-    states[:, 0, 4] = _journal_speeds(model, omega1)
+    U2 = np.atleast_2d(U)
+    states = np.empty((len(model.bearings), len(U2), 5))
+    states[:, :, 0:2] = np.moveaxis(U2[:, d], 1, 0)
+    states[:, :, 2:4] = 0.0 if V is None else np.moveaxis(np.atleast_2d(V)[:, d], 1, 0)
+    states[:, :, 4] = _journal_speeds(model, omega1)[:, None]
     from .finite_bearing import force_many_mixed
     res = force_many_mixed([b.bearing for b in model.bearings], states, short_backend=backend,
                            finite_backend="database" if backend == "taichi" else "database-numpy")
-    res = res[:, 0, :]
-    return res[:, 0:2], res[:, 2:10].reshape(-1, 2, 4)
+    if np.ndim(U) == 1:
+        res = res[:, 0, :]
+    return res[..., 0:2], res[..., 2:10].reshape(res.shape[:-1] + (2, 4))
 
 
 def _bearing_state(site, U, F, J, omega) -> BearingState:
@@ -123,22 +127,31 @@ def _assemble(model: Model, U, theta1, omega1, F_ext, backend):
     """Residual K U + f_M − F_b − F_ext and the tangent's block on the nonlinear
     DOFs (:attr:`Model.nonlinear_dofs`: the mesh and journal DOFs, sorted, each once
     — a bearing may sit on a gear-body node), K + K_M + K_b there (the tangent
-    equals K elsewhere)."""
+    equals K elsewhere). One state: U (n_dof,), θ1; :func:`_assemble_many` for m."""
+    r, T_nl, st, F, J = _assemble_many(model, U[None], np.atleast_1d(theta1), omega1, F_ext,
+                                       backend)
+    return r[0], T_nl[0], st.squeeze(), F[:, 0], J[:, 0]
+
+
+def _assemble_many(model: Model, U, theta1, omega1, F_ext, backend):
+    """:func:`_assemble` of m states U (m, n_dof) at the angles θ1 (m,): residuals
+    (m, n_dof), blocks (m, s, s), the batched MeshState, F_b (nb, m, 2) and
+    J_b (nb, m, 2, 4)."""
     K = model.K_dense
-    r = K @ U - F_ext
+    r = U @ K.T - F_ext
     mesh = model.mesh
-    st = mesh.evaluate(U, theta1, backend=backend)
+    st = mesh.evaluate(U[:, mesh.dofs], theta1, backend=backend)
     nl = model.nonlinear_dofs
-    T_nl = K[np.ix_(nl, nl)]
-    r[mesh.dofs] += st.gen_force
+    T_nl = np.repeat(K[np.ix_(nl, nl)][None], len(U), axis=0)
+    r[:, mesh.dofs] += st.gen_force
     m = np.searchsorted(nl, mesh.dofs)
-    T_nl[np.ix_(m, m)] += st.K
+    T_nl[:, m[:, None], m] += st.K
     F, J = bearing_terms(model, U, None, omega1, backend=backend)
     d = model.bearing_dofs
     for i in range(len(model.bearings)):
-        r[d[i]] -= F[i]
+        r[:, d[i]] -= F[i]
         j = np.searchsorted(nl, d[i])
-        T_nl[np.ix_(j, j)] -= J[i, :, :2]
+        T_nl[:, j[:, None], j] -= J[i, :, :, :2]
     return r, T_nl, st, F, J
 
 
@@ -186,13 +199,15 @@ class _NewtonMatrix:
         self.B_nl = self._block(T_nl)
 
     def solve(self, T_nl, rhs):
-        """T⁻¹ rhs (free DOFs) for the tangent with nonlinear block ``T_nl``."""
+        """T⁻¹ rhs (free DOFs) for the tangent with nonlinear block ``T_nl``; or,
+        with a base, m of them: T_nl (m, s, s), rhs (m, n_free)."""
         if self.Binv is None:
             return np.linalg.solve(self._tangent(T_nl), rhs)
-        w = self.Binv @ rhs
-        delta = self._block(T_nl) - self.B_nl
-        c = np.linalg.solve(np.eye(len(self.nl)) + delta @ self.Y, delta @ w[self.nl])
-        return w - self.Z @ c
+        w = rhs @ self.Binv.T
+        delta = T_nl[..., self.keep[:, None], self.keep] - self.B_nl
+        c = np.linalg.solve(np.eye(len(self.nl)) + delta @ self.Y,
+                            delta @ w[..., self.nl, None])[..., 0]
+        return w - c @ self.Z.T
 
 
 def static_state(model: Model, omega1: float, theta1: float, U0, F_ext, *, backend="numpy",
@@ -225,6 +240,46 @@ def static_state(model: Model, omega1: float, theta1: float, U0, F_ext, *, backe
     raise StaticError(f"static Newton did not converge at θ1 = {theta1:.6f} rad, "
                       f"{omega1 * 60 / (2 * np.pi):.1f} rpm after {max_iter} iterations: "
                       f"residual {np.abs(r[free]).max():.3e} N, last increment {np.abs(du).max():.3e} m")
+
+
+def static_states(model: Model, omega1: float, theta1, U0, F_ext, *, backend="numpy",
+                  tol=1e-12, max_iter=60, newton=None):
+    """The static states at the pinion angles ``theta1`` (m,), by Newton in lock
+    step from U0 (:func:`static_state`'s iteration and convergence test for each
+    angle; the residuals and the Woodbury solves of all unconverged angles
+    stacked). ``newton``: a :class:`_NewtonMatrix` with its base set (the
+    converged tangent of a nearby state). Returns U (m, n_dof) and the batched
+    MeshState at the solutions."""
+    fixed = brake_dof(model)
+    free = np.setdiff1d(np.arange(model.n_dof), [fixed])
+    theta1 = np.asarray(theta1, dtype=float)
+    if newton is None or newton.Binv is None:
+        out = [static_state(model, omega1, th, U0, F_ext, backend=backend, tol=tol,
+                            max_iter=max_iter, newton=newton)[0] for th in theta1]
+        U = np.array(out)
+        return U, model.mesh.evaluate(U[:, model.mesh.dofs], theta1, backend=backend)
+    U = np.repeat(np.asarray(U0, dtype=float)[None], len(theta1), axis=0)
+    U[:, fixed] = 0.0
+    load_scale = max(np.abs(F_ext).max(), 1.0)
+    length_scale = min(b.bearing.clearance for b in model.bearings)
+    todo = np.arange(len(theta1))
+    for _ in range(max_iter):
+        r, T_nl, _, _, _ = _assemble_many(model, U[todo], theta1[todo], omega1, F_ext, backend)
+        du = newton.solve(T_nl, -r[:, free])
+        for j, i in enumerate(todo):
+            du[j] = _damped_step(model, U[i], free, du[j], length_scale)
+        U[todo[:, None], free] += du
+        conv = ((np.abs(du).max(axis=1) < tol * length_scale * 1e3)
+                & (np.abs(r[:, free]).max(axis=1) < 1e-9 * load_scale))
+        todo = todo[~conv]
+        if not len(todo):
+            _, _, st, _, _ = _assemble_many(model, U, theta1, omega1, F_ext, backend)
+            return U, st
+    i = todo[0]
+    raise StaticError(f"static Newton did not converge at θ1 = {theta1[i]:.6f} rad, "
+                      f"{omega1 * 60 / (2 * np.pi):.1f} rpm after {max_iter} iterations: "
+                      f"residual {np.abs(r[0, free]).max():.3e} N, last increment "
+                      f"{np.abs(du[0]).max():.3e} m")
 
 
 def _damped_step(model, U, free, du, length_scale):
@@ -347,13 +402,9 @@ def solve_static(model: Model, speed_rpm: float, *, n_positions: int = 24,
     U, st0, F, J, it = static_state(model, omega1, 0.0, X_R + rot, F_ext, backend=backend,
                                     newton=newton)
     theta = np.arange(n_positions) * model.mesh.mesh_angle / n_positions
-    te, fm, km = np.empty(n_positions), np.empty(n_positions), np.empty(n_positions)
-    Ui = U.copy()
-    for i, th in enumerate(theta):
-        Ui, st, _, _, _ = static_state(model, omega1, th, Ui, F_ext, backend=backend,
-                                       newton=newton)
-        te[i] = transmission_error(model, Ui)
-        fm[i], km[i] = st.total_force, st.mesh_stiffness
+    Ui, st = static_states(model, omega1, theta, U, F_ext, backend=backend, newton=newton)
+    te = np.array([transmission_error(model, u) for u in Ui])
+    fm, km = np.asarray(st.total_force, float), np.asarray(st.mesh_stiffness, float)
     omegas = _journal_speeds(model, omega1)
     bearings = tuple(_bearing_state(s, U, F[i], J[i], omegas[i]) for i, s in enumerate(model.bearings))
     a, alpha = _operating_geometry(model, X_R)
