@@ -326,13 +326,30 @@ def reduce_structure(model, M, K, F, nl, cutoff_hz, U0):
         if int(d) not in seen:
             seen.add(int(d))
             retained.append(int(d))
-    red = craig_bampton(M, 0.5 * (K + K.T), np.array(retained, int), cutoff_hz=cutoff_hz,
-                        load_vectors=F)
+    # the basis depends on the loads' interior part only (the brake torque, which
+    # differs between speeds, acts on a retained DOF)
+    F_interior = np.array(F, dtype=float)
+    F_interior[retained] = 0.0
+    key = (float(cutoff_hz), tuple(retained), _digest(M), _digest(K), _digest(F_interior))
+    red = model.reductions.get(key)
+    if red is None:
+        red = craig_bampton(M, 0.5 * (K + K.T), np.array(retained, int), cutoff_hz=cutoff_hz,
+                            load_vectors=F)
+        if len(model.reductions) >= 8:      # linear bearings: a basis per speed
+            model.reductions.pop(next(iter(model.reductions)))
+        model.reductions[key] = red
     err = np.linalg.norm(red.expand(red.coordinates(U0)) - U0) / max(np.linalg.norm(U0), 1e-300)
     if err > 1e-8:
         raise SimulationError(f"reduction_cutoff_kHz = {cutoff_hz / 1e3:g}: the reduced basis "
                               f"misses the static state by {err:.2e} (relative)")
     return red
+
+
+def _digest(a) -> bytes:
+    """A 128-bit digest of an array's values (a cache key)."""
+    import hashlib
+    a = np.ascontiguousarray(a, dtype=float)
+    return hashlib.blake2b(a.view(np.uint8), digest_size=16).digest() + bytes(str(a.shape), "ascii")
 
 
 def tangent_basis(s: DynamicSetup) -> tuple:

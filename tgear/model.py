@@ -146,6 +146,14 @@ class Model:
     mesh: object = field(default=None, repr=False)
 
     @cached_property
+    def reductions(self) -> dict:
+        """Craig–Bampton bases already built for this model, by the matrices, load
+        pattern, retained DOFs and cutoff they came from
+        (:func:`tgear.dynamics.reduce_structure`: with nonlinear mesh and bearings the
+        structure, and so its basis, is the same at every speed)."""
+        return {}
+
+    @cached_property
     def K_dense(self) -> np.ndarray:
         """K_S + K_C as a dense array (the static Newton works dense: n ≈ 400)."""
         return self.K.toarray()
