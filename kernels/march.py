@@ -179,7 +179,7 @@ def _build():
                                     scr[b, o_xl + i] = acc
                                 if s > 0:
                                     newton(stepm, YU, G, coef, Qm, Wt, ix, Lv, Lm, Lj, ctrl,
-                                           scr, wm, io, bp, b, k, t_new + shift, om,
+                                           scr, wm, io, bp, b, k, t_new + shift * dt, om,
                                            max_iter, n, s, r, rm, nm, nb, P, tol, scale,
                                            c_Z, has_mesh)
                                 # ---- back-substitution and the Newmark update
@@ -207,7 +207,7 @@ def _build():
                                     if s > 0:
                                         evaluate(wm, io, bp, scr, b, tr, om, s, nm, nb,
                                                  o_x, o_v, has_mesh)
-                                        if io[b, io_st] > 0.0:
+                                        if journals_bad(io, b, io_J, nb):
                                             ctrl[b, 1] = 1
                                     for i in range(n):
                                         F = sysm[b, i, 3 * n]
@@ -353,15 +353,19 @@ def _build():
                     scr[b, o_v + i] = scr[b, o_vs + i] + c1 * (scr[b, o_x + i] - scr[b, o_ts + i])
                 evaluate(wm, io, bp, scr, b, t, om, s, nm, nb, o_x, o_v, has_mesh)
                 err = 0.0
+                bad_res = 0
                 for i in range(s):
                     acc = scr[b, o_x + i] - scr[b, o_sl + i]
                     for j in range(s):
                         acc += stepm[b, k, ix[i], c_Z + j] * io[b, io_f + j]
                     scr[b, o_res + i] = acc
+                    bad_res |= nonfinite(acc)
                     err = ti.max(err, ti.abs(acc))
                     scr[b, o_fs + i] = io[b, io_f + i]
-                if io[b, io_st] > 0.0:
+                if journals_bad(io, b, io_J, nb):
                     broken = 1
+                    err = 1e300
+                if bad_res != 0:
                     err = 1e300
                 ctrl[b, 2] += 1
                 it += 1
@@ -410,6 +414,11 @@ def _build():
                             acc += G[b, k, i, l] * scr[b, o_D + r * l + j]
                         scr[b, o_LU + r * i + j] = acc
                 if lu_factor(scr, b, o_LU, o_pv, r) == 0:
+                    # as the Python lock-step, whose NaN inverse makes the next
+                    # iterate non-finite: one evaluation more, broken with journals
+                    ctrl[b, 2] += 1
+                    if nb > 0:
+                        broken = 1
                     break
                 for i in range(r * r):
                     scr[b, o_lD + i] = scr[b, o_D + i]
@@ -489,6 +498,24 @@ def _build():
             for j in range(r):
                 acc -= YU[b, k, i, j] * scr[b, o_w2 + j]
             scr[b, dst + i] = acc
+
+    @ti.func
+    def nonfinite(x):
+        """1 for NaN or ±Inf, from the exponent bits (Taichi's fast math may fold
+        floating-point tests for NaN)."""
+        bits = ti.bit_cast(x, ti.i64)
+        return ti.cast(((bits >> 52) & 0x7FF) == 0x7FF, i32)
+
+    @ti.func
+    def journals_bad(io: ti.template(), b, io_J, nb):
+        """State b's journals: one on the clearance circle, or a non-finite output
+        (J, film force, status), as the Python lock-step's forces test them."""
+        bad = 0
+        for c in range(11 * nb):
+            bad |= nonfinite(io[b, io_J + c])
+        if io[b, io_J + 11 * nb] > 0.0:
+            bad = 1
+        return bad
 
     @ti.func
     def lu_factor(scr: ti.template(), b, o_a, o_pv, r):

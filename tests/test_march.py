@@ -66,7 +66,18 @@ def _assert_same(py, co, rel=REL):
         assert a.mesh_separated_steps == b.mesh_separated_steps
 
 
-@pytest.mark.parametrize("case", ["spur_reduced", "spur", "helical"])
+@pytest.fixture(scope="module")
+def spur_weber():
+    """Weber's tooth stiffness: the point stiffness varies along the path, so the
+    forces depend on θ1 within a contact set and the sub-steps' time shift at
+    the contact events matters (the iso law is blind to it)."""
+    import tgear
+    return tgear.build_model(tgear.load_config(
+        "paper_spur", overrides={"solver.reduction_cutoff_kHz": 24,
+                                 "mesh.stiffness_model": "weber"}))
+
+
+@pytest.mark.parametrize("case", ["spur_reduced", "spur", "helical", "spur_weber"])
 def test_compiled_steps_equal_the_python_lockstep(case, request):
     """Two speeds (one near the contact-loss resonance, where contact events are
     resolved), a transient revolution and a recorded one at 32 steps per mesh
@@ -154,3 +165,20 @@ def test_shooting_runs_the_python_lockstep(spur):
     with pytest.raises(ValueError, match="engine='compiled' cannot run this batch"):
         run_batch(s, engine="compiled", steady_state="periodic", max_transient_revolutions=2,
                   record_revolutions=0.2)
+
+
+def test_a_non_finite_state_stops_that_speed_in_the_kernel(spur_reduced):
+    """A NaN put into one speed's state between two chunks: the kernel's Newton sees
+    non-finite journal outputs (tested on the bits, not by Taichi's fast-math
+    float tests), marks that speed failed in its first step of the chunk, and the
+    other speed steps on with finite states."""
+    setups = [setup_dynamics(spur_reduced, v, steps_per_mesh=16) for v in (3000.0, 4000.0)]
+    ls = tb._Lockstep(setups)
+    cs = CompiledSteps(ls, 100)
+    cs.advance(np.array([0, 1]), 0, 50)
+    cs.state[1, 0, 0] = np.nan
+    before = cs.ctrl[1, 2]
+    rows = cs.advance(np.array([0, 1]), 50, 50)
+    assert cs.ctrl[1, 1] == 2 and not ls.alive[1] and "Newton" in ls.failed[1]
+    assert cs.ctrl[1, 2] - before <= 2       # one evaluation per attempt, not max_iter
+    assert ls.alive[0] and np.all(np.isfinite(rows[0])) and np.all(np.isfinite(cs.state[0]))

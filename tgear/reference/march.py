@@ -57,7 +57,7 @@ def march(stepm, YU, G, coef, sysm, unb, spd, Qm, Wt, ix, sched, state, Lv, Lm, 
                     xl += st[:, 2 * n + 1:2 * n + 1 + 2 * nr] @ trig
                 Z = st[:, 2 * n + 1 + 2 * nr:]
                 if s:
-                    xs, fs = sp.newton(k, xl[nl], xt[nl], vt[nl], Z[nl], t_new + shift, om)
+                    xs, fs = sp.newton(k, xl[nl], xt[nl], vt[nl], Z[nl], t_new + shift * dt, om)
                     xn = xl - Z @ fs
                     xn[nl] = xs
                 else:
@@ -72,8 +72,8 @@ def march(stepm, YU, G, coef, sysm, unb, spd, Qm, Wt, ix, sched, state, Lv, Lm, 
                         F[int(ixr)] += amp * np.cos(ph + w * tr)
                         F[int(iyr)] += amp * np.sin(ph + w * tr)
                     if s:
-                        f, status = sp.forces(U[nl], V[nl], tr, om)
-                        if status > 0.0:
+                        f, bad = sp.forces(U[nl], V[nl], tr, om)
+                        if bad:
                             ctrl[b, 1] = 1
                         F[nl] -= f
                     state[b, 2] = sysm[b, :, :n] @ F
@@ -109,11 +109,15 @@ class _Speed:
         self.s, self.r, self.rm, self.nm, self.nb = s, r, rm, nm, nb
 
     def forces(self, x, v, t, om):
+        """(f_S, bad): bad when a journal is on the clearance circle or gives a
+        non-finite output (the workspace evaluates all its rows; the others'
+        inputs are unchanged, so are their outputs)."""
         ws, b = self.ws, self.b
         ws.theta[b], ws.omega[b] = om * t, om
         ws.x[b], ws.v[b] = x, v
         ws.launch()
-        return ws.f[b].copy(), float(ws.status[b])
+        bad = ws.status[b] > 0.0 or not np.isfinite(ws.outputs[b].sum())
+        return ws.f[b].copy(), bad
 
     def ut(self, v):
         return np.concatenate([self.Q.T @ v[:self.nm], v[self.nm:]])
@@ -158,11 +162,11 @@ class _Speed:
             f = np.zeros(s)
             for _ in range(self.max_iter):
                 v = vt_s + c1 * (x - xt_s)
-                f, status = self.forces(x, v, t, om)
+                f, bad = self.forces(x, v, t, om)
                 res = x - xs_lin + Y @ f
                 err = float(np.max(np.abs(res)))
-                if status > 0.0 or not np.isfinite(err):
-                    broken = broken or status > 0.0
+                if bad or not np.isfinite(err):
+                    broken = broken or bad
                     err = np.inf
                 ctrl[2] += 1
                 if err < bound:
@@ -176,7 +180,11 @@ class _Speed:
                 N_ = np.eye(r) + self.G[k, :r, :r] @ D
                 Mi = lu_factor(N_, check_finite=False)
                 if not np.all(np.diag(Mi[0])):
-                    break        # singular
+                    # singular: as the Python lock-step, whose NaN inverse makes the
+                    # next iterate non-finite (one evaluation more; broken with journals)
+                    ctrl[2] += 1
+                    broken = broken or nb > 0
+                    break
                 lin = (D, Mi, jv)
                 x = x - self.solve(k, D, Mi, res)
             if not ok and not broken and best[0] < 1e3 * bound:
