@@ -253,7 +253,7 @@ def setup_dynamics(model, speed_rpm, *, bearing_model="nonlinear", mesh_model="n
     n_steps = steps_per_mesh_at(model, speed_rpm, steps_per_mesh)
     if n_steps < 8:
         raise ValueError(f"steps_per_mesh = {n_steps}: at least 8 are needed to resolve the mesh period")
-    static = static if static is not None else solve_static(model, speed_rpm)
+    static = static if static is not None else solve_static(model, speed_rpm, backend=backend)
     lin = linear_system(model, speed_rpm, static=static, zeta=zeta)
     omega1 = speed_rpm * 2 * np.pi / 60
     M = lin.M
