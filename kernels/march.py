@@ -157,79 +157,86 @@ def _build():
                                 shift, roff = sched[p_, so + 3], sched[p_, so + 4]
                                 kind = ti.cast(sched[p_, so + 5], i32)
                                 h = (u1 - u0) * dt
-                                t_start = t0 + u0 * dt
-                                # ---- predictor and the linear part of the step
-                                for i in range(n):
-                                    U, V, A = state[b, 0, i], state[b, 1, i], state[b, 2, i]
-                                    scr[b, o_xt + i] = U + h * V + (0.5 - beta) * h * h * A
-                                    scr[b, o_vt + i] = V + (1.0 - gamma) * h * A
-                                t_new = t_start + h
-                                for rr in range(nr):   # the imbalance at t_new (o_F: free here)
-                                    ang = unb[b, rr, 3] + unb[b, rr, 4] * t_new
-                                    scr[b, o_F + 2 * rr] = ti.cos(ang)
-                                    scr[b, o_F + 2 * rr + 1] = ti.sin(ang)
-                                for i in range(n):
-                                    acc = stepm[b, k, i, 2 * n]
-                                    for j in range(n):
-                                        acc += stepm[b, k, i, j] * scr[b, o_xt + j]
-                                    for j in range(n):
-                                        acc += stepm[b, k, i, n + j] * scr[b, o_vt + j]
-                                    for j in range(2 * nr):
-                                        acc += stepm[b, k, i, 2 * n + 1 + j] * scr[b, o_F + j]
-                                    scr[b, o_xl + i] = acc
-                                if s > 0:
-                                    newton(stepm, YU, G, coef, Qm, Wt, ix, Lv, Lm, Lj, ctrl,
-                                           scr, wm, io, bp, b, k, t_new + shift * dt, om,
-                                           max_iter, n, s, r, rm, nm, nb, P, tol, scale,
-                                           c_Z, has_mesh)
-                                # ---- back-substitution and the Newmark update
-                                c0 = coef[b, k, 1]
-                                for i in range(n):
-                                    xn = scr[b, o_xl + i]
-                                    for j in range(s):
-                                        xn -= stepm[b, k, i, c_Z + j] * scr[b, o_fs + j]
-                                    scr[b, o_xn + i] = xn
-                                for i in range(s):
-                                    scr[b, o_xn + ix[i]] = scr[b, o_x + i]
-                                for i in range(n):
-                                    an = c0 * (scr[b, o_xn + i] - scr[b, o_xt + i])
-                                    state[b, 0, i] = scr[b, o_xn + i]
-                                    state[b, 1, i] = scr[b, o_vt + i] + gamma * h * an
-                                    state[b, 2, i] = an
-                                # ---- restart: the acceleration from the equation of motion
-                                if kind > 0 and ctrl[b, 1] == 0:
-                                    tr = t0 + roff * dt
-                                    if kind == 2:
-                                        tr = (nn + 1) * dt
-                                    for i in range(s):
-                                        scr[b, o_x + i] = state[b, 0, ix[i]]
-                                        scr[b, o_v + i] = state[b, 1, ix[i]]
-                                    if s > 0:
-                                        evaluate(wm, io, bp, scr, b, tr, om, s, nm, nb,
-                                                 o_x, o_v, has_mesh)
-                                        if journals_bad(io, b, io_J, nb):
+                                t_new = t0 + u0 * dt + h
+                                # phase 0: the step; phase 1: the restart after it. One
+                                # call of newton (the force evaluation inlined once:
+                                # each inlined copy costs ~17 s of compilation)
+                                for phase in range(2):
+                                    go = 0
+                                    t_eval = t_new + shift * dt
+                                    if phase == 0:
+                                        go = 1
+                                        # ---- predictor and the linear part of the step
+                                        for i in range(n):
+                                            U, V, A = state[b, 0, i], state[b, 1, i], state[b, 2, i]
+                                            scr[b, o_xt + i] = U + h * V + (0.5 - beta) * h * h * A
+                                            scr[b, o_vt + i] = V + (1.0 - gamma) * h * A
+                                        for rr in range(nr):   # the imbalance at t_new (o_F: free here)
+                                            ang = unb[b, rr, 3] + unb[b, rr, 4] * t_new
+                                            scr[b, o_F + 2 * rr] = ti.cos(ang)
+                                            scr[b, o_F + 2 * rr + 1] = ti.sin(ang)
+                                        for i in range(n):
+                                            acc = stepm[b, k, i, 2 * n]
+                                            for j in range(n):
+                                                acc += stepm[b, k, i, j] * scr[b, o_xt + j]
+                                            for j in range(n):
+                                                acc += stepm[b, k, i, n + j] * scr[b, o_vt + j]
+                                            for j in range(2 * nr):
+                                                acc += stepm[b, k, i, 2 * n + 1 + j] * scr[b, o_F + j]
+                                            scr[b, o_xl + i] = acc
+                                    elif kind > 0 and ctrl[b, 1] == 0:
+                                        go = 1
+                                        t_eval = t0 + roff * dt
+                                        if kind == 2:
+                                            t_eval = (nn + 1) * dt
+                                        for i in range(s):
+                                            scr[b, o_x + i] = state[b, 0, ix[i]]
+                                            scr[b, o_v + i] = state[b, 1, ix[i]]
+                                    if go == 1 and s > 0:
+                                        newton(stepm, YU, G, coef, Qm, Wt, ix, Lv, Lm, Lj, ctrl,
+                                               scr, wm, io, bp, b, k, t_eval, om,
+                                               max_iter, n, s, r, rm, nm, nb, P, tol, scale,
+                                               c_Z, phase, has_mesh)
+                                        if phase == 1 and journals_bad(io, b, io_J, nb):
                                             ctrl[b, 1] = 1
-                                    for i in range(n):
-                                        F = sysm[b, i, 3 * n]
-                                        for j in range(n):
-                                            F -= (sysm[b, i, n + j] * state[b, 1, j]
-                                                  + sysm[b, i, 2 * n + j] * state[b, 0, j])
-                                        scr[b, o_F + i] = F
-                                    for rr in range(nr):
-                                        ang = unb[b, rr, 3] + unb[b, rr, 4] * tr
-                                        i_x = ti.cast(unb[b, rr, 0], i32)
-                                        i_y = ti.cast(unb[b, rr, 1], i32)
-                                        scr[b, o_F + i_x] += unb[b, rr, 2] * ti.cos(ang)
-                                        scr[b, o_F + i_y] += unb[b, rr, 2] * ti.sin(ang)
-                                    for i in range(s):
-                                        scr[b, o_F + ix[i]] -= io[b, io_f + i]
-                                    for i in range(n):
-                                        a = 0.0
-                                        for j in range(n):
-                                            a += sysm[b, i, j] * scr[b, o_F + j]
-                                        state[b, 2, i] = a
-                                    if kind == 1 and ti.static(has_mesh):
-                                        peak = ti.max(peak, wm[out_row(wm, B, b, 0)])
+                                    if go == 1 and phase == 0:
+                                        # ---- back-substitution and the Newmark update
+                                        c0 = coef[b, k, 1]
+                                        for i in range(n):
+                                            xn = scr[b, o_xl + i]
+                                            for j in range(s):
+                                                xn -= stepm[b, k, i, c_Z + j] * scr[b, o_fs + j]
+                                            scr[b, o_xn + i] = xn
+                                        for i in range(s):
+                                            scr[b, o_xn + ix[i]] = scr[b, o_x + i]
+                                        for i in range(n):
+                                            an = c0 * (scr[b, o_xn + i] - scr[b, o_xt + i])
+                                            state[b, 0, i] = scr[b, o_xn + i]
+                                            state[b, 1, i] = scr[b, o_vt + i] + gamma * h * an
+                                            state[b, 2, i] = an
+                                    if go == 1 and phase == 1:
+                                        # ---- restart: the acceleration from the equation of motion
+                                        for i in range(n):
+                                            F = sysm[b, i, 3 * n]
+                                            for j in range(n):
+                                                F -= (sysm[b, i, n + j] * state[b, 1, j]
+                                                      + sysm[b, i, 2 * n + j] * state[b, 0, j])
+                                            scr[b, o_F + i] = F
+                                        for rr in range(nr):
+                                            ang = unb[b, rr, 3] + unb[b, rr, 4] * t_eval
+                                            i_x = ti.cast(unb[b, rr, 0], i32)
+                                            i_y = ti.cast(unb[b, rr, 1], i32)
+                                            scr[b, o_F + i_x] += unb[b, rr, 2] * ti.cos(ang)
+                                            scr[b, o_F + i_y] += unb[b, rr, 2] * ti.sin(ang)
+                                        for i in range(s):
+                                            scr[b, o_F + ix[i]] -= io[b, io_f + i]
+                                        for i in range(n):
+                                            a = 0.0
+                                            for j in range(n):
+                                                a += sysm[b, i, j] * scr[b, o_F + j]
+                                            state[b, 2, i] = a
+                                        if kind == 1 and ti.static(has_mesh):
+                                            peak = ti.max(peak, wm[out_row(wm, B, b, 0)])
                         # ---- the step's record
                         o = 3
                         out[b, q, 0] = (nn + 1) * dt
@@ -268,10 +275,11 @@ def _build():
                Qm: ti.template(), Wt: ti.template(), ix: ti.template(), Lv: ti.template(),
                Lm: ti.template(), Lj: ti.template(), ctrl: ti.template(), scr: ti.template(),
                wm: ti.template(), io: ti.template(), bp: ti.template(), b, k, t, om,
-               max_iter, n, s, r, rm, nm, nb, P, tol, scale, c_Z,
+               max_iter, n, s, r, rm, nm, nb, P, tol, scale, c_Z, restart,
                has_mesh: ti.template()):
         """Newton of speed b's step (length key k) to time t (:meth:`_Lockstep._newton`
-        and :meth:`_Lockstep._iterate`): leaves x_S at o_x, f_S at o_fs."""
+        and :meth:`_Lockstep._iterate`): leaves x_S at o_x, f_S at o_fs. With
+        ``restart`` = 1, only the forces at the x_S, v_S already at o_x, o_v."""
         B = io.shape[0]
         K = coef.shape[1]
         o_xt, o_vt, o_xl = 0, n, 2 * n
@@ -296,12 +304,12 @@ def _build():
         c1 = coef[b, k, 2]
         frac = coef[b, k, 3]
         bound = tol * ti.min(1.0, frac) * scale
-        for i in range(s):
+        for i in range(s if restart == 0 else 0):
             scr[b, o_sl + i] = scr[b, o_xl + ix[i]]
             scr[b, o_ts + i] = scr[b, o_xt + ix[i]]
             scr[b, o_vs + i] = scr[b, o_vt + ix[i]]
             scr[b, o_st + i] = scr[b, o_ts + i]
-        pred = ctrl[b, 4 + k] != 0 and ctrl[b, 3] == k
+        pred = restart == 0 and ctrl[b, 4 + k] != 0 and ctrl[b, 3] == k
         if pred:
             # r = f − U D Uᵀ x (+ J_v z on the journals); start = N⁻¹ (x_lin − Y r)
             for i in range(s):
@@ -345,13 +353,16 @@ def _build():
             factorised = 0
             broken = 0
             best = 1e300
-            for i in range(s):
+            for i in range(s if restart == 0 else 0):
                 scr[b, o_x + i] = scr[b, o_st + i]
             it = 0
             while it < max_iter:
-                for i in range(s):
+                for i in range(s if restart == 0 else 0):
                     scr[b, o_v + i] = scr[b, o_vs + i] + c1 * (scr[b, o_x + i] - scr[b, o_ts + i])
                 evaluate(wm, io, bp, scr, b, t, om, s, nm, nb, o_x, o_v, has_mesh)
+                if restart == 1:
+                    ok = 1
+                    break
                 err = 0.0
                 bad_res = 0
                 for i in range(s):
@@ -438,32 +449,33 @@ def _build():
                     scr[b, o_x + i] = scr[b, o_bx + i]
                     scr[b, o_fs + i] = scr[b, o_bf + i]
             attempt += 1
-            if ok == 1 or not pred:
+            if ok == 1 or not pred or restart == 1:
                 attempt = 2
             else:
                 for i in range(s):
                     scr[b, o_st + i] = scr[b, o_ts + i]
-        if ok == 0:
-            ctrl[b, 1] = 2
-        else:
-            # the linearisation the next step of this length starts from
-            if factorised == 1 or ctrl[b, 4 + k] != 0:
-                for i in range(s):
-                    Lv[b, k, 0, i] = scr[b, o_x + i]
-                    Lv[b, k, 1, i] = scr[b, o_vs + i] + c1 * (scr[b, o_x + i] - scr[b, o_ts + i])
-                    Lv[b, k, 2, i] = scr[b, o_fs + i]
-            if factorised == 1:
-                for i in range(r):
-                    for j in range(r):
-                        Lm[b, k, 0, i, j] = scr[b, o_lD + r * i + j]
-                        Lm[b, k, 1, i, j] = scr[b, o_lLU + r * i + j]
-                for i in range(r):
-                    Lm[b, k, 2, 0, i] = scr[b, o_lpv + i]
-                for jn in range(nb):
-                    for c in ti.static(range(4)):
-                        Lj[b, k, jn, c] = scr[b, o_ljv + 4 * jn + c]
-                ctrl[b, 4 + k] = 1
-        ctrl[b, 3] = k
+        if restart == 0:
+            if ok == 0:
+                ctrl[b, 1] = 2
+            else:
+                # the linearisation the next step of this length starts from
+                if factorised == 1 or ctrl[b, 4 + k] != 0:
+                    for i in range(s):
+                        Lv[b, k, 0, i] = scr[b, o_x + i]
+                        Lv[b, k, 1, i] = scr[b, o_vs + i] + c1 * (scr[b, o_x + i] - scr[b, o_ts + i])
+                        Lv[b, k, 2, i] = scr[b, o_fs + i]
+                if factorised == 1:
+                    for i in range(r):
+                        for j in range(r):
+                            Lm[b, k, 0, i, j] = scr[b, o_lD + r * i + j]
+                            Lm[b, k, 1, i, j] = scr[b, o_lLU + r * i + j]
+                    for i in range(r):
+                        Lm[b, k, 2, 0, i] = scr[b, o_lpv + i]
+                    for jn in range(nb):
+                        for c in ti.static(range(4)):
+                            Lj[b, k, jn, c] = scr[b, o_ljv + 4 * jn + c]
+                    ctrl[b, 4 + k] = 1
+            ctrl[b, 3] = k
 
     @ti.func
     def basis(Qm: ti.template(), scr: ti.template(), b, src, dst, s, rm, nm,

@@ -112,9 +112,18 @@ def test_kernel_and_numpy_twin_agree(spur_reduced):
     (r1, r2, st, ct), (n1, n2, nst, nct) = outs
     assert np.all(ct[:, 1] == 0) and np.all(nct[:, 1] == 0)
     np.testing.assert_array_equal(ct[:, 2:], nct[:, 2:])     # evaluations, keys, stores
-    assert _rel(st, nst) < REL
+    # U and V to rounding (1e-12, 5e-11 observed); the accelerations of the restarts
+    # cancel K u and C v against the loads: 3e-9 observed, bound 1e-7
+    assert _rel(st[:, 0], nst[:, 0]) < REL and _rel(st[:, 1], nst[:, 1]) < REL
+    assert _rel(st[:, 2], nst[:, 2]) < 1e-7
+    from tgear.march import out_layout
+    peak = out_layout(len(spur_reduced.bearings), spur_reduced.mesh.n_lines)["peak"]
     for a, b in ((r1, n1), (r2, n2)):
-        assert _rel(a, b) < REL
+        assert _rel(a[..., :peak], b[..., :peak]) < REL       # every recorded quantity
+        events = a[..., peak] > -1e299                         # the steps with events
+        assert events.any()
+        np.testing.assert_array_equal(events, b[..., peak] > -1e299)
+        assert _rel(a[..., peak][events], b[..., peak][events]) < REL
 
 
 def test_schedule_covers_each_step(spur):
