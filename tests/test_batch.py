@@ -328,3 +328,11 @@ def test_demo_batch_default_and_continuation(monkeypatch):
     assert opts.get("continuation") and "batch" not in opts
     assert "batch" not in _sweep_options(p.parse_args(["sweep"]), cfg)[1]
     assert _sweep_options(p.parse_args(["sweep", "--batch", "4"]), cfg)[1]["batch"] == 4
+
+
+def test_batch_engine_is_validated(spur):
+    """An unknown batch_engine is refused up front, naming the value and what is
+    allowed (not silently taken as the default)."""
+    from tgear.config import ConfigError
+    with pytest.raises(ConfigError, match=r"batch_engine = 'numba': allowed 'auto'"):
+        sweep(spur, [3000.0], batch=2, batch_engine="numba")

@@ -78,3 +78,20 @@ def test_reduction_cutoff_validation(spur):
     assert s.reduction is not None and abs(s.reduction.frequencies_hz.max()) < 24e3
     s0 = setup_dynamics(build_model(cfg), 5000.0, steps_per_mesh=16, reduction_cutoff_hz=0)
     assert s0.reduction is None
+
+
+def test_reduction_basis_is_reused_across_speeds_only_when_the_structure_is():
+    """Nonlinear mesh and bearings: the structure (M, K, the loads' interior part)
+    is the same at every speed, so the second speed reuses the first's basis;
+    linear bearings put the speed's film stiffness into K: a new key, a basis
+    built again (equal here: the films act on the journals, retained DOFs)."""
+    import tgear
+    from tgear.dynamics import setup_dynamics
+    model = tgear.build_model(tgear.load_config(
+        "paper_spur", overrides={"solver.reduction_cutoff_kHz": 24}))
+    a, b = (setup_dynamics(model, v, steps_per_mesh=16) for v in (3000.0, 5000.0))
+    assert a.reduction is b.reduction and len(model.reductions) == 1
+    c, d = (setup_dynamics(model, v, bearing_model="linear", steps_per_mesh=16)
+            for v in (3000.0, 5000.0))
+    assert c.reduction is not d.reduction and len(model.reductions) == 3
+    assert np.allclose(c.reduction.basis, d.reduction.basis, atol=1e-9)

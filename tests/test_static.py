@@ -260,3 +260,21 @@ def test_brake_or_bearing_on_a_gear_body_node(override, monkeypatch):
     # the scale: the TE itself (with the brake on the gear body the TE is constant)
     te = np.max(np.abs(dense.transmission_error))
     assert np.max(np.abs(fast.transmission_error - dense.transmission_error)) < 1e-9 * te
+
+
+def test_positions_not_converged_name_their_own_residual(spur):
+    """static_states stopped after one iteration: the error names an unconverged
+    angle with that angle's residual and increment (not another row's)."""
+    import tgear.static as static
+    model, res = spur
+    omega1 = res.speed_rpm * 2 * np.pi / 60
+    F = static_loads(model)
+    fixed = brake_dof(model)
+    newton = static._NewtonMatrix(model, np.setdiff1d(np.arange(model.n_dof), [fixed]))
+    static.static_state(model, omega1, 0.0, res.displacement, F, newton=newton)
+    theta = np.arange(8) * model.mesh.mesh_angle / 8
+    with pytest.raises(static.StaticError, match=r"did not converge at θ1 = ") as err:
+        static.static_states(model, omega1, theta, res.displacement, F, newton=newton,
+                             max_iter=1)
+    residual = float(str(err.value).split("residual ")[1].split(" N")[0])
+    assert residual > 1e-9 * np.abs(F).max()

@@ -253,7 +253,13 @@ def setup_dynamics(model, speed_rpm, *, bearing_model="nonlinear", mesh_model="n
     n_steps = steps_per_mesh_at(model, speed_rpm, steps_per_mesh)
     if n_steps < 8:
         raise ValueError(f"steps_per_mesh = {n_steps}: at least 8 are needed to resolve the mesh period")
-    static = static if static is not None else solve_static(model, speed_rpm, backend=backend)
+    if static is None:
+        # the static solution on the set-up's kernels, except with finite-length
+        # bearings, whose direct solves keep a warm start between calls: on the
+        # NumPy path the static state does not depend on what ran before
+        from .finite_bearing import FiniteBearing
+        finite = any(isinstance(b.bearing, FiniteBearing) for b in model.bearings)
+        static = solve_static(model, speed_rpm, backend="numpy" if finite else backend)
     lin = linear_system(model, speed_rpm, static=static, zeta=zeta)
     omega1 = speed_rpm * 2 * np.pi / 60
     M = lin.M
@@ -336,7 +342,7 @@ def reduce_structure(model, M, K, F, nl, cutoff_hz, U0):
         red = craig_bampton(M, 0.5 * (K + K.T), np.array(retained, int), cutoff_hz=cutoff_hz,
                             load_vectors=F)
         if len(model.reductions) >= 8:      # linear bearings: a basis per speed
-            model.reductions.pop(next(iter(model.reductions)))
+            model.reductions.pop(next(iter(model.reductions), None), None)
         model.reductions[key] = red
     err = np.linalg.norm(red.expand(red.coordinates(U0)) - U0) / max(np.linalg.norm(U0), 1e-300)
     if err > 1e-8:

@@ -246,8 +246,8 @@ def static_states(model: Model, omega1: float, theta1, U0, F_ext, *, backend="nu
                   tol=1e-12, max_iter=60, newton=None):
     """The static states at the pinion angles ``theta1`` (m,), by Newton in lock
     step from U0 (:func:`static_state`'s iteration and convergence test for each
-    angle; the residuals and the Woodbury solves of all unconverged angles
-    stacked). ``newton``: a :class:`_NewtonMatrix` with its base set (the
+    angle; the residuals and the Woodbury solves of all angles stacked, the
+    converged ones held). ``newton``: a :class:`_NewtonMatrix` with its base set (the
     converged tangent of a nearby state). Returns U (m, n_dof) and the batched
     MeshState at the solutions."""
     fixed = brake_dof(model)
@@ -262,24 +262,28 @@ def static_states(model: Model, omega1: float, theta1, U0, F_ext, *, backend="nu
     U[:, fixed] = 0.0
     load_scale = max(np.abs(F_ext).max(), 1.0)
     length_scale = min(b.bearing.clearance for b in model.bearings)
-    todo = np.arange(len(theta1))
+    done = np.zeros(len(theta1), bool)
     for _ in range(max_iter):
-        r, T_nl, _, _, _ = _assemble_many(model, U[todo], theta1[todo], omega1, F_ext, backend)
-        du = newton.solve(T_nl, -r[:, free])
-        for j, i in enumerate(todo):
-            du[j] = _damped_step(model, U[i], free, du[j], length_scale)
-        U[todo[:, None], free] += du
-        conv = ((np.abs(du).max(axis=1) < tol * length_scale * 1e3)
-                & (np.abs(r[:, free]).max(axis=1) < 1e-9 * load_scale))
-        todo = todo[~conv]
-        if not len(todo):
-            _, _, st, _, _ = _assemble_many(model, U, theta1, omega1, F_ext, backend)
+        # every angle is evaluated each iteration (the converged ones stay put): the
+        # kernels' workspaces keep their size, and no evaluation depends on when
+        # the others converged
+        r, T_nl, st, _, _ = _assemble_many(model, U, theta1, omega1, F_ext, backend)
+        if done.all():
             return U, st
-    i = todo[0]
+        du = newton.solve(T_nl, -r[:, free])
+        for i in np.flatnonzero(~done):
+            du[i] = _damped_step(model, U[i], free, du[i], length_scale)
+        du[done] = 0.0
+        U[:, free] += du
+        done |= ((np.abs(du).max(axis=1) < tol * length_scale * 1e3)
+                 & (np.abs(r[:, free]).max(axis=1) < 1e-9 * load_scale))
+    if done.all():          # converged at the last iteration
+        return U, _assemble_many(model, U, theta1, omega1, F_ext, backend)[2]
+    i = int(np.flatnonzero(~done)[0])
     raise StaticError(f"static Newton did not converge at θ1 = {theta1[i]:.6f} rad, "
                       f"{omega1 * 60 / (2 * np.pi):.1f} rpm after {max_iter} iterations: "
-                      f"residual {np.abs(r[0, free]).max():.3e} N, last increment "
-                      f"{np.abs(du[0]).max():.3e} m")
+                      f"residual {np.abs(r[i, free]).max():.3e} N, last increment "
+                      f"{np.abs(du[i]).max():.3e} m")
 
 
 def _damped_step(model, U, free, du, length_scale):

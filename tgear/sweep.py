@@ -226,6 +226,11 @@ def sweep(model, speeds_rpm, bearing_model="nonlinear", *, progress=None, cancel
     speeds = np.atleast_1d(np.asarray(speeds_rpm, dtype=float))
     for s in speeds:
         _check_speed(s)
+    engine = options.get("batch_engine", "auto")
+    if engine not in ("auto", "python"):
+        from .config import ConfigError
+        raise ConfigError(f"batch_engine = {engine!r}: allowed 'auto' (the compiled steps "
+                          "where they apply) or 'python' (the NumPy lock-step)")
     done = store.done() if store is not None else {}
     todo = np.array([s for s in speeds if float(s) not in done])
     if progress is not None and len(done):
@@ -276,7 +281,7 @@ def _sweep_serial(model, speeds, bearing_model, progress, cancel, on_result, opt
         why = batchable(model) if bearing_model == "nonlinear" else None
         if why is None:
             return _sweep_batched(model, speeds, bearing_model, batch, progress, cancel,
-                                  on_result, dict(options, engine=engine), store)
+                                  on_result, options, store, engine)
         import warnings
         warnings.warn(f"batch = {batch} ignored: {why}", stacklevel=3)
     rows = []
@@ -320,8 +325,7 @@ def _failed_row(speed, exc):
 
 _SETUP_OPTIONS = ("mesh_model", "steps_per_mesh", "imbalance", "backend", "static",
                   "resolve_contact_events")
-_RUN_OPTIONS = ("record_revolutions", "max_transient_revolutions", "steady_tolerance",
-                "engine")
+_RUN_OPTIONS = ("record_revolutions", "max_transient_revolutions", "steady_tolerance")
 
 
 #: A batch shares one step count per mesh period; where ``solver.max_time_step_us``
@@ -346,7 +350,7 @@ def batch_speeds(model, speeds, batch, steps_per_mesh=None):
 
 
 def _sweep_batched(model, speeds, bearing_model, batch, progress, cancel, on_result, options,
-                   store):
+                   store, engine="auto"):
     """Rows of the speeds integrated ``batch`` at a time in lock step
     (:func:`tgear.batch.run_batch`), grouped by :func:`batch_speeds`. A speed the
     batch cannot step is rerun alone with the one-speed driver (:func:`_simulate`,
@@ -395,12 +399,12 @@ def _sweep_batched(model, speeds, bearing_model, batch, progress, cancel, on_res
                         ds.attrs["continued_from_rpm"] = float("nan")
                         emit(part[i].speed_rpm, (part[i].speed_rpm, summary_variables(ds), "ok", ""))
 
-                    _, failures = run_batch(part, on_finished=finished, cancel=cancel, **run_kw)
+                    _, failures = run_batch(part, on_finished=finished, cancel=cancel,
+                                            engine=engine, **run_kw)
                     for i, (rerun, message) in sorted(failures.items()):
                         speed = part[i].speed_rpm
-                        one = {k: v for k, v in options.items() if k != "engine"}
                         emit(speed, _speed_row(model, speed, bearing_model, cancel, None,
-                                               dict(one, steps_per_mesh=n_steps))[0]
+                                               dict(options, steps_per_mesh=n_steps))[0]
                              if rerun else (speed, None, "failed", message))
         except KeyboardInterrupt:
             if cancel is not None:
