@@ -305,7 +305,7 @@ processes (1: this process; more: a spawn process pool, each worker sweeping its
 chunks of speeds: 2 chunks per worker), the batch's engine ("auto": the compiled
 steps, :mod:`tgear.march`; "python": the NumPy lock-step)). Worker processes
 are left out since the steps are compiled: each worker would load the compiled
-kernel again (~12 s on a warm cache, these machines) and the kernel already
+kernel again (~8 s on a warm cache, these machines) and the kernel already
 uses both cores."""
 
 

@@ -16,11 +16,12 @@ from . import __version__
 from .config import ConfigError, load_config, parse_override
 
 EXIT_BAD_INPUT = 2
-# speeds per lock-step batch of `tgear demo`: 1, one at a time per worker. Since the
-# Taichi launches are prepared (session 4) the one-speed driver beats the full-size
-# batch, whose per-speed matrices stream from memory: the demo took 220 s unbatched
-# against 290 s with 8; with the one-launch forces (session 5) 112 s unbatched, and
-# the config-step sweep bench has the batch at 0.62× the one-speed driver (README).
+# speeds per lock-step batch of `tgear demo`: 1, one at a time per worker. The demo
+# took 220 s unbatched against 290 s with 8 (session 4), 112 s unbatched with the
+# one-launch forces (session 5). The compiled batch steps (session 6) step the full
+# model ~1.6× faster than two workers one speed at a time, but load their kernel
+# first (~8 s from Taichi's cache, ~37 s on a fresh machine), and the demo's speeds
+# settle after different numbers of revolutions: kept unbatched (README).
 DEMO_BATCH = 1
 EXIT_NUMERICAL = 1
 
@@ -336,8 +337,9 @@ def build_parser() -> argparse.ArgumentParser:
         sp.add_argument("--continuation", action="store_true",
                         help="start each speed from the previous one's final state")
         sp.add_argument("--batch", type=int, default=None, metavar="B",
-                        help="integrate B speeds at a time in lock step (one kernel launch "
-                             "per step for all of them); 0 or 1: one at a time"
+                        help="integrate B speeds at a time in lock step (their steps "
+                             "compiled: one kernel launch per revolution for all of them); "
+                             "0 or 1: one at a time"
                              + (f" (default {DEMO_BATCH}; 1 with --continuation)"
                                 if name == "demo" else ""))
         sp.add_argument("--format", default="png", help="figure formats, e.g. png,svg")
