@@ -233,7 +233,9 @@ def test_newton_matrix_woodbury_solve_equals_the_dense_solve(spur):
     r, T_nl, *_ = static._assemble(model, res.displacement, 0.0, res.speed_rpm * np.pi / 30,
                                    static_loads(model), "numpy")
     nm = static._NewtonMatrix(model, free)
-    dense_first = nm.solve(T_nl, -r[free])          # no base yet: the dense solve
+    dense_first = nm.solve(T_nl, -r[free])          # no base yet: the sparse LU solve
+    ref = np.linalg.solve(nm._tangent(T_nl), -r[free])
+    assert np.max(np.abs(dense_first - ref)) < 1e-10 * np.max(np.abs(ref))
     nm.set_base(T_nl)
     rng = np.random.default_rng(5)
     E = rng.standard_normal(T_nl.shape)

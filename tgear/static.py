@@ -191,6 +191,24 @@ class _NewtonMatrix:
         T[np.ix_(self.nl, self.nl)] = self._block(T_nl)
         return T
 
+    def _sparse_solve(self, T_nl, rhs):
+        """T⁻¹ rhs by a sparse LU (SuperLU): T is the sparse K on the free DOFs
+        with its nonlinear block replaced (~1.2 ms against 2.5 ms for the dense
+        420 × 420 solve, these machines)."""
+        import scipy.sparse as sp
+        from scipy.sparse.linalg import splu
+        if not hasattr(self, "_K_free"):
+            self._K_free = sp.csc_matrix(self.model.K[self.free][:, self.free])
+            self._K_nl = self.model.K_dense[np.ix_(self.free, self.free)][np.ix_(self.nl, self.nl)]
+        d = sp.coo_matrix(self._block(T_nl) - self._K_nl)
+        n = len(self.free)
+        T = self._K_free + sp.csc_matrix((d.data, (self.nl[d.row], self.nl[d.col])), shape=(n, n))
+        try:
+            return splu(T.tocsc()).solve(rhs)
+        except RuntimeError as exc:       # SuperLU: "Factor is exactly singular"
+            raise StaticError(f"static Newton: the tangent stiffness is singular ({exc}); "
+                              "is a shaft left without support?") from None
+
     def set_base(self, T_nl):
         """Invert the tangent with nonlinear block ``T_nl`` as the base."""
         self.Binv = np.linalg.inv(self._tangent(T_nl))
@@ -202,7 +220,7 @@ class _NewtonMatrix:
         """T⁻¹ rhs (free DOFs) for the tangent with nonlinear block ``T_nl``; or,
         with a base, m of them: T_nl (m, s, s), rhs (m, n_free)."""
         if self.Binv is None:
-            return np.linalg.solve(self._tangent(T_nl), rhs)
+            return self._sparse_solve(T_nl, rhs)
         w = rhs @ self.Binv.T
         delta = T_nl[..., self.keep[:, None], self.keep] - self.B_nl
         c = np.linalg.solve(np.eye(len(self.nl)) + delta @ self.Y,
