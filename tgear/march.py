@@ -6,7 +6,7 @@ of a batch in one launch.
 length matrices (:class:`tgear.batch._Stacked`), the restarts' M⁻¹, C, K, the
 imbalance rows, the contact-event schedule of the mesh period — into the
 kernel's arrays once, and then advances the speeds of ``idx`` by N steps per
-call, returning one output row per step (:func:`tgear.kernels.march.out_layout`:
+call, returning one output row per step (:func:`out_layout`:
 the quantities :func:`tgear.batch.run_batch` records). The lock-step's U, V, A
 become views of the kernel's state, so the batch driver reads the states
 between chunks as before. Eligible: :func:`compiled_reason`.
@@ -39,13 +39,9 @@ def compiled_reason(ls, n_period) -> str | None:
     """None when the lock-step ``ls`` can run compiled, else why not."""
     if n_period:
         return "the periodic steady state (shooting) steps one step at a time"
-    fo = ls.forces
-    if fo.mesh is not None:
-        from .mesh import SLICE_PRODUCTS_MAX
-        _, At, _ = fo.mesh.tangent_basis()
-        r = At.shape[1]
-        if (1 if fo.mesh.spur else 3) * len(At) * r * r > SLICE_PRODUCTS_MAX:
-            return "the mesh grid is too fine for the slice-product table"
+    mesh = ls.forces.mesh
+    if mesh is not None and not mesh.slice_table_fits:
+        return "the mesh grid is too fine for the slice-product table"
     return None
 
 
@@ -78,7 +74,7 @@ def schedule(s0) -> tuple:
     for p, subs in enumerate(rows):
         sched[p, 0] = len(subs)
         for e, (key, u0, u, shift, roff, kind) in enumerate(subs):
-            sched[p, 1 + 6 * e:7 + 6 * e] = (keys.index(key), u0, u, shift * 1.0, roff, kind)
+            sched[p, 1 + 6 * e:7 + 6 * e] = (keys.index(key), u0, u, shift, roff, kind)
     return sched, keys
 
 

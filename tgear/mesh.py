@@ -272,7 +272,7 @@ class GearMesh:
         S = np.asarray(S)
         _, At, Bt = self.tangent_basis()
         r = At.shape[1]
-        if (1 if self.spur else 3) * len(At) * r * r > SLICE_PRODUCTS_MAX:
+        if not self.slice_table_fits:
             D = (At.T * S[..., 0, None, :]) @ At       # fine grids: no n_s r² table
             if not self.spur:
                 cross = (At.T * S[..., 1, None, :]) @ Bt
@@ -283,6 +283,14 @@ class GearMesh:
         else:
             flat = S.reshape(S.shape[:-2] + (-1,)) @ self._slice_products()
         return flat.reshape(S.shape[:-2] + (r, r))
+
+    @property
+    def slice_table_fits(self) -> bool:
+        """The per-slice outer-product table (:meth:`_slice_products`) has at most
+        ``SLICE_PRODUCTS_MAX`` values (n_s r² spur, 3 n_s r² helical)."""
+        _, At, _ = self.tangent_basis()
+        r = At.shape[1]
+        return (1 if self.spur else 3) * len(At) * r * r <= SLICE_PRODUCTS_MAX
 
     def _slice_products(self) -> np.ndarray:
         """(n_s, r²) rows ã_j ã_jᵀ (spur), or (3 n_s, r²) rows ã_j ã_jᵀ,
