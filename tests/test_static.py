@@ -280,3 +280,25 @@ def test_positions_not_converged_name_their_own_residual(spur):
                              max_iter=1)
     residual = float(str(err.value).split("residual ")[1].split(" N")[0])
     assert residual > 1e-9 * np.abs(F).max()
+
+
+def test_newton_from_teeth_apart_reseats_the_pinion():
+    """The journals' rigid-body position moves the centres apart: from X_R plus
+    the pinion rotation seated with the bodies centred, the teeth are apart (no
+    active contact, the pinion's rotation without stiffness, cond(T) ~ 1e17).
+    Newton rotates the pinion rigidly back into contact and converges in a few
+    iterations to solve_static's state (unseated, the singular tangent sent it to
+    1e9 m increments and no convergence in 60 iterations)."""
+    import tgear.static as static
+    stiff = {**NO_GRAVITY_NO_COUPLINGS, "pinion_shaft.body_outer_diameter_mm": 400.0,
+             "gear_shaft.body_outer_diameter_mm": 400.0}
+    model = build_model(tgear.load_config("paper_spur", overrides=stiff))
+    omega1, F = SPEED * np.pi / 30, static_loads(model)
+    f_mesh, rot = static._rigid_mesh_load(model, 0.0, "numpy")
+    X_R, _ = static._rigid_body_position(model, omega1, F, f_mesh, "numpy")
+    assert not model.mesh.evaluate(X_R + rot, 0.0).active.any()
+    U, st, _, _, it = static.static_state(model, omega1, 0.0, X_R + rot, F)
+    ref = solve_static(model, SPEED, n_positions=1).displacement
+    assert it <= 10
+    assert st.active.any()
+    assert np.max(np.abs(U - ref)) < 1e-8 * np.max(np.abs(ref))

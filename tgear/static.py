@@ -160,19 +160,18 @@ class _NewtonMatrix:
 
     T differs from K only on the block of the nonlinear DOFs (mesh, journals; the
     held brake DOF left out if it is one of them). Until a base is set each solve
-    is a dense one. With a base B (the converged tangent of a static state:
-    :meth:`set_base`, inverted once; Z = B⁻¹P, Y = PᵀZ), T = B + P Δ Pᵀ and each
-    solve is, by the Sherman–Morrison–Woodbury identity in the form without Δ⁻¹,
+    factorises the sparse T (SuperLU). With a base B (the converged tangent of a
+    static state: :meth:`set_base`, factorised once; Z = B⁻¹P, Y = PᵀZ),
+    T = B + P Δ Pᵀ and each solve is, by the Sherman–Morrison–Woodbury identity in
+    the form without Δ⁻¹,
 
         T⁻¹ r = w − Z (I + Δ Y)⁻¹ Δ w_S,   w = B⁻¹ r,
 
-    one n × n product and s × s work instead of an n × n factorisation (Hager,
-    "Updating the inverse of a matrix", SIAM Review 31 (1989), eq. (1.1)). The
-    positions of a static solution along the mesh period start from the converged
-    state at θ1 = 0, so Δ stays small there. (The first solve, from the rigid-body
-    position with the mesh barely loaded, stays dense: its tangent can be nearly
-    singular.) A poor base costs iterations, never accuracy: convergence is judged
-    on the true residual."""
+    two sparse triangular solves and s × s work instead of a factorisation
+    (Hager, "Updating the inverse of a matrix", SIAM Review 31 (1989), eq. (1.1)).
+    The positions of a static solution along the mesh period start from the
+    converged state at θ1 = 0, so Δ stays small there. A poor base costs
+    iterations, never accuracy: convergence is judged on the true residual."""
 
     def __init__(self, model: Model, free):
         self.model, self.free = model, free
@@ -181,7 +180,7 @@ class _NewtonMatrix:
         at = pos[model.nonlinear_dofs]
         self.keep = np.flatnonzero(at >= 0)       # rows of T_nl on free DOFs
         self.nl = at[self.keep]
-        self.Binv = None
+        self.base = None                          # SuperLU factors of B
 
     def _block(self, T_nl):
         return T_nl[np.ix_(self.keep, self.keep)]
@@ -191,10 +190,10 @@ class _NewtonMatrix:
         T[np.ix_(self.nl, self.nl)] = self._block(T_nl)
         return T
 
-    def _sparse_solve(self, T_nl, rhs):
-        """T⁻¹ rhs by a sparse LU (SuperLU): T is the sparse K on the free DOFs
-        with its nonlinear block replaced (~1.2 ms against 2.5 ms for the dense
-        420 × 420 solve, these machines)."""
+    def _sparse_lu(self, T_nl):
+        """SuperLU factors of T: the sparse K on the free DOFs with its nonlinear
+        block replaced by ``T_nl``'s (0.2 ms for the paper's spur model against
+        12 ms for a dense 420 × 420 inverse, these machines)."""
         import scipy.sparse as sp
         from scipy.sparse.linalg import splu
         if not hasattr(self, "_K_free"):
@@ -204,24 +203,27 @@ class _NewtonMatrix:
         n = len(self.free)
         T = self._K_free + sp.csc_matrix((d.data, (self.nl[d.row], self.nl[d.col])), shape=(n, n))
         try:
-            return splu(T.tocsc()).solve(rhs)
+            return splu(T.tocsc())
         except RuntimeError as exc:       # SuperLU: "Factor is exactly singular"
             raise StaticError(f"static Newton: the tangent stiffness is singular ({exc}); "
                               "is a shaft left without support?") from None
 
     def set_base(self, T_nl):
-        """Invert the tangent with nonlinear block ``T_nl`` as the base."""
-        self.Binv = np.linalg.inv(self._tangent(T_nl))
-        self.Z = np.ascontiguousarray(self.Binv[:, self.nl])
+        """Factorise the tangent with nonlinear block ``T_nl`` as the base B;
+        Z = B⁻¹ P (the columns of B⁻¹ on the nonlinear DOFs), Y = Pᵀ Z."""
+        self.base = self._sparse_lu(T_nl)
+        eye = np.zeros((len(self.free), len(self.nl)))
+        eye[self.nl, np.arange(len(self.nl))] = 1.0
+        self.Z = self.base.solve(eye)
         self.Y = self.Z[self.nl]
         self.B_nl = self._block(T_nl)
 
     def solve(self, T_nl, rhs):
         """T⁻¹ rhs (free DOFs) for the tangent with nonlinear block ``T_nl``; or,
         with a base, m of them: T_nl (m, s, s), rhs (m, n_free)."""
-        if self.Binv is None:
-            return self._sparse_solve(T_nl, rhs)
-        w = rhs @ self.Binv.T
+        if self.base is None:
+            return self._sparse_lu(T_nl).solve(rhs)
+        w = self.base.solve(np.asarray(rhs, float).T).T
         delta = T_nl[..., self.keep[:, None], self.keep] - self.B_nl
         c = np.linalg.solve(np.eye(len(self.nl)) + delta @ self.Y,
                             delta @ w[..., self.nl, None])[..., 0]
@@ -248,11 +250,17 @@ def static_state(model: Model, omega1: float, theta1: float, U0, F_ext, *, backe
     length_scale = min(b.bearing.clearance for b in model.bearings)
     for it in range(1, max_iter + 1):
         r, T_nl, st, F, J = _assemble(model, U, theta1, omega1, F_ext, backend)
+        if not st.active.any():
+            # teeth apart: the pinion's rotation has no stiffness (a singular
+            # tangent); rotate it rigidly back into contact first
+            U = U + _rigid_mesh_load(model, theta1, backend, base=U)[1]
+            U[fixed] = 0.0
+            r, T_nl, st, F, J = _assemble(model, U, theta1, omega1, F_ext, backend)
         du = _damped_step(model, U, free, newton.solve(T_nl, -r[free]), length_scale)
         U[free] += du
         if np.abs(du).max() < tol * length_scale * 1e3 and np.abs(r[free]).max() < 1e-9 * load_scale:
             r, T_nl, st, F, J = _assemble(model, U, theta1, omega1, F_ext, backend)
-            if keep_base and newton.Binv is None:
+            if keep_base and newton.base is None:
                 newton.set_base(T_nl)
             return U, st, F, J, it
     raise StaticError(f"static Newton did not converge at θ1 = {theta1:.6f} rad, "
@@ -271,7 +279,7 @@ def static_states(model: Model, omega1: float, theta1, U0, F_ext, *, backend="nu
     fixed = brake_dof(model)
     free = np.setdiff1d(np.arange(model.n_dof), [fixed])
     theta1 = np.asarray(theta1, dtype=float)
-    if newton is None or newton.Binv is None:
+    if newton is None or newton.base is None:
         out = [static_state(model, omega1, th, U0, F_ext, backend=backend, tol=tol,
                             max_iter=max_iter, newton=newton)[0] for th in theta1]
         U = np.array(out)
@@ -326,29 +334,35 @@ def _damped_step(model, U, free, du, length_scale):
 
 # ------------------------------------------------------------- rigid bodies
 
-def _rigid_mesh_load(model: Model, theta1: float, backend: str):
-    """Generalised mesh force for rigid bodies transmitting C_m (pinion rotation only)."""
+def _rigid_mesh_load(model: Model, theta1: float, backend: str, base=None):
+    """The pinion's rigid rotation that makes the mesh transmit C_m, and its
+    generalised mesh force: δ with the mesh torque on the pinion t(U_0 + δ r) = C_m
+    (r: unit rotation θ_z of every pinion node; U_0 = ``base``, zero by default:
+    rigid bodies at their centres). A 1-D Newton on δ, doubling δ while the
+    teeth are apart (the drive flanks close for δ > 0). Returns (f_M (n_dof,),
+    δ r (n_dof,))."""
     mesh = model.mesh
     torque = model.config.operating.input_torque
+    base = np.zeros(model.n_dof) if base is None else np.asarray(base, float)
     rot = np.zeros(model.n_dof)
     for name in ("pinion_shaft",):
         o, sh = model.offsets[name], model.shafts[name]
         rot[o + 5: o + sh.n_dof: 6] = 1.0
-    guess = torque / (model.gear_pair.base_radius1 ** 2 * max(mesh.mean_stiffness(), 1.0))
-    delta = guess
-    for _ in range(50):
-        st = mesh.evaluate(delta * rot, theta1, backend=backend)
+    delta = torque / (model.gear_pair.base_radius1 ** 2 * max(mesh.mean_stiffness(), 1.0))
+    for _ in range(200):
+        st = mesh.evaluate((base + delta * rot)[mesh.dofs], theta1, backend=backend)
         t = st.gen_force @ rot[mesh.dofs]
         kt = rot[mesh.dofs] @ st.K @ rot[mesh.dofs]
         if kt <= 0:
-            delta *= 2.0
+            delta = 2.0 * delta if delta > 0 else abs(delta) + 1e-9
             continue
         step = (torque - t) / kt
         delta += step
         if abs(step) < 1e-14 * abs(delta):
             break
     f = np.zeros(model.n_dof)
-    f[mesh.dofs] = mesh.evaluate(delta * rot, theta1, backend=backend).gen_force
+    f[mesh.dofs] = mesh.evaluate((base + delta * rot)[mesh.dofs], theta1,
+                                 backend=backend).gen_force
     return f, delta * rot
 
 
@@ -356,26 +370,20 @@ def _rigid_body_position(model: Model, omega1, F_ext, f_mesh, backend):
     """X_R: per shaft, R_sᵀ (F_ext − f_M − K_C R_s r + F_b(R_s r)) = 0 by Newton."""
     X = np.zeros(model.n_dof)
     tilts = {}
-    K = model.K_dense
     for shaft in ("pinion_shaft", "gear_shaft"):
         R = rigid_modes(model, shaft)
         rhs = R.T @ (F_ext - f_mesh)
-        KR = R.T @ K @ R
+        KR = R.T @ (model.K @ R)
+        sites = [i for i, b in enumerate(model.bearings) if b.shaft == shaft]
+        Rd = np.array([R[model.bearings[i].dofs[:2]] for i in sites])   # (nb, 2, 4)
         r = np.zeros(4)
-        c = min(b.bearing.clearance for b in model.bearings if b.shaft == shaft)
+        c = min(model.bearings[i].bearing.clearance for i in sites)
         for it in range(100):
             U = X + R @ r
             F, J = bearing_terms(model, U, None, omega1, backend=backend)
-            fb = np.zeros(model.n_dof)
-            Kb = np.zeros((model.n_dof, model.n_dof))
-            for i, site in enumerate(model.bearings):
-                if site.shaft != shaft:
-                    continue
-                d = site.dofs[:2]
-                fb[d] += F[i]
-                Kb[np.ix_(d, d)] -= J[i, :, :2]
-            g = rhs - KR @ r + R.T @ fb
-            Jg = KR + R.T @ Kb @ R
+            # R_sᵀ F_b and R_sᵀ K_b R_s over this shaft's journals (K_b = −∂F/∂u)
+            g = rhs - KR @ r + np.einsum("bik,bi->k", Rd, F[sites])
+            Jg = KR - np.einsum("bik,bij,bjl->kl", Rd, J[sites][:, :, :2], Rd)
             dr = np.linalg.solve(Jg, g)
             step = np.abs(R @ dr).max()
             if step > 0.1 * c:
@@ -419,6 +427,9 @@ def solve_static(model: Model, speed_rpm: float, *, n_positions: int = 24,
     F_ext = static_loads(model)
     f_mesh, rot = _rigid_mesh_load(model, 0.0, backend)
     X_R, tilts = _rigid_body_position(model, omega1, F_ext, f_mesh, backend)
+    # the journals' displacement moves the centres apart or together: seat the
+    # pinion again from X_R so that the first state has its teeth in contact
+    rot = _rigid_mesh_load(model, 0.0, backend, base=X_R)[1]
     fixed = brake_dof(model)
     newton = _NewtonMatrix(model, np.setdiff1d(np.arange(model.n_dof), [fixed]))
     U, st0, F, J, it = static_state(model, omega1, 0.0, X_R + rot, F_ext, backend=backend,
