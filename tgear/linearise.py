@@ -91,6 +91,6 @@ def linear_system(model, speed_rpm, *, static=None, zeta=None, mesh_scale: float
     Ks = model.K_dense
     Km = mesh_scale * mean_mesh_stiffness(model, static)
     Kb, Cb = bearing_matrices(model, static)
-    C = modal_damping_matrix(M, Ks + Km + 0.5 * (Kb + Kb.T), zeta)
+    C = modal_damping_matrix(model.M, Ks + Km + 0.5 * (Kb + Kb.T), zeta)
     G = (speed_rpm * 2 * np.pi / 60) * model.G.toarray()
     return LinearSystem(float(speed_rpm), M, Ks, Km, Kb, Cb, C, G, static)

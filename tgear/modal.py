@@ -45,13 +45,20 @@ def modal_damping_matrix(M, K, zeta: float, rigid_tol_hz: float = 1e-2):
 
     Re-projected, Φᵀ C Φ = diag(2 ζ ω_k): each flexible mode gets the ratio ζ,
     rigid modes (ω < 2π·rigid_tol_hz) none.
+
+    Computed as C = W Wᵀ with W = M Φ diag(2 ζ ω_k)^½: M Φ as a sparse product
+    and W Wᵀ by SciPy's BLAS ``dsyrk``, the library that ran the eigen-solution
+    (NumPy bundles another OpenBLAS, whose threads wait on the first's still
+    spinning ones: a 420 × 420 product right after ``eigh`` took ~20 ms instead
+    of 3 on these 2-core machines).
     """
-    M = _dense(M)
+    import scipy.sparse as sp
+    from scipy.linalg.blas import dsyrk
     f, phi = undamped_modes(M, K, rigid_tol_hz)
-    w = 2 * np.pi * f
-    d = np.where(f > 0, 2 * zeta * w, 0.0)
-    MP = M @ phi
-    return (MP * d) @ MP.T
+    d = np.where(f > 0, 4 * np.pi * zeta * f, 0.0)   # 2 ζ ω_k
+    W = np.asarray(sp.csr_matrix(M) @ phi) * np.sqrt(d)
+    C = dsyrk(1.0, W)                                 # the upper triangle of W Wᵀ
+    return np.triu(C) + np.triu(C, 1).T
 
 
 def complex_modes(M, C, K):
