@@ -153,3 +153,15 @@ def test_rigid_rotor_short_bearing_stability_threshold():
         mid = 0.5 * (lo + hi)
         lo, hi = (lo, mid) if closed_form_margin(mid) > 0 else (mid, hi)
     assert ours == pytest.approx(0.5 * (lo + hi), rel=1e-2)
+
+
+def test_negative_damping_ratio_is_refused():
+    """ζ < 0 (or not finite) names the value: no NaN damping matrix."""
+    import pytest
+    from tgear.modal import modal_damping_matrix
+    M, K = np.eye(3), np.diag([1.0, 4.0, 9.0])
+    for bad in (-0.01, float("nan")):
+        with pytest.raises(ValueError, match="zeta"):
+            modal_damping_matrix(M, K, bad)
+    C = modal_damping_matrix(M, K, 0.05)
+    np.testing.assert_allclose(np.diag(C), 2 * 0.05 * np.array([1.0, 2.0, 3.0]), rtol=1e-12)

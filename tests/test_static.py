@@ -302,3 +302,20 @@ def test_newton_from_teeth_apart_reseats_the_pinion():
     assert it <= 10
     assert st.active.any()
     assert np.max(np.abs(U - ref)) < 1e-8 * np.max(np.abs(ref))
+
+
+def test_pinion_that_cannot_reach_contact_is_a_static_error(spur, monkeypatch):
+    """A mesh whose teeth never touch (every evaluation made at the pinion turned
+    back by 1 rad): the seating raises a StaticError that says so instead of
+    returning the rotation its doubling overflowed to."""
+    import tgear.static as static
+    model, _ = spur
+    o, sh = model.offsets["pinion_shaft"], model.shafts["pinion_shaft"]
+    rot = np.zeros(model.n_dof)
+    rot[o + 5: o + sh.n_dof: 6] = 1.0
+    apart = -rot[model.mesh.dofs]
+    cls = type(model.mesh)
+    orig = cls.evaluate
+    monkeypatch.setattr(cls, "evaluate", lambda self, q, th, **kw: orig(self, apart, th, **kw))
+    with pytest.raises(static.StaticError, match="could not be turned into mesh contact"):
+        static._rigid_mesh_load(model, 0.0, "numpy")

@@ -1,6 +1,6 @@
 """Modal analysis of the linearised transmission (DESIGN.md §6, the paper's §3).
 
-Pure functions over dense matrices:
+Pure functions over dense matrices (M may be sparse where it says so):
 
 * :func:`undamped_modes` — K φ = ω² M φ (mass-normalised shapes);
 * :func:`modal_damping_matrix` — C = M Φ diag(2 ζ ω) Φᵀ M on the flexible modes
@@ -41,7 +41,8 @@ def undamped_modes(M, K, rigid_tol_hz: float = 1e-2):
 
 
 def modal_damping_matrix(M, K, zeta: float, rigid_tol_hz: float = 1e-2):
-    """C = M Φ diag(2 ζ ω_k) Φᵀ M over the flexible modes (Φᵀ M Φ = I).
+    """C = M Φ diag(2 ζ ω_k) Φᵀ M over the flexible modes (Φᵀ M Φ = I); M dense
+    or sparse, ζ ≥ 0.
 
     Re-projected, Φᵀ C Φ = diag(2 ζ ω_k): each flexible mode gets the ratio ζ,
     rigid modes (ω < 2π·rigid_tol_hz) none.
@@ -54,10 +55,12 @@ def modal_damping_matrix(M, K, zeta: float, rigid_tol_hz: float = 1e-2):
     """
     import scipy.sparse as sp
     from scipy.linalg.blas import dsyrk
+    if not (np.isfinite(zeta) and zeta >= 0):
+        raise ValueError(f"zeta = {zeta!r}: the modal damping ratio must be a finite number ≥ 0")
     f, phi = undamped_modes(M, K, rigid_tol_hz)
     d = np.where(f > 0, 4 * np.pi * zeta * f, 0.0)   # 2 ζ ω_k
     W = np.asarray(sp.csr_matrix(M) @ phi) * np.sqrt(d)
-    C = dsyrk(1.0, W)                                 # the upper triangle of W Wᵀ
+    C = dsyrk(1.0, W.T, trans=1)                      # the upper triangle of W Wᵀ
     return np.triu(C) + np.triu(C, 1).T
 
 

@@ -248,6 +248,7 @@ def static_state(model: Model, omega1: float, theta1: float, U0, F_ext, *, backe
     U[fixed] = 0.0
     load_scale = max(np.abs(F_ext).max(), 1.0)
     length_scale = min(b.bearing.clearance for b in model.bearings)
+    reseats = 0
     for it in range(1, max_iter + 1):
         r, T_nl, st, F, J = _assemble(model, U, theta1, omega1, F_ext, backend)
         if not st.active.any():
@@ -256,6 +257,11 @@ def static_state(model: Model, omega1: float, theta1: float, U0, F_ext, *, backe
             U = U + _rigid_mesh_load(model, theta1, backend, base=U)[1]
             U[fixed] = 0.0
             r, T_nl, st, F, J = _assemble(model, U, theta1, omega1, F_ext, backend)
+            reseats += 1
+            if not st.active.any():
+                raise StaticError(f"static Newton at θ1 = {theta1:.6f} rad, "
+                                  f"{omega1 * 60 / (2 * np.pi):.1f} rpm: the teeth stay apart "
+                                  "after turning the pinion into contact")
         du = _damped_step(model, U, free, newton.solve(T_nl, -r[free]), length_scale)
         U[free] += du
         if np.abs(du).max() < tol * length_scale * 1e3 and np.abs(r[free]).max() < 1e-9 * load_scale:
@@ -265,7 +271,8 @@ def static_state(model: Model, omega1: float, theta1: float, U0, F_ext, *, backe
             return U, st, F, J, it
     raise StaticError(f"static Newton did not converge at θ1 = {theta1:.6f} rad, "
                       f"{omega1 * 60 / (2 * np.pi):.1f} rpm after {max_iter} iterations: "
-                      f"residual {np.abs(r[free]).max():.3e} N, last increment {np.abs(du).max():.3e} m")
+                      f"residual {np.abs(r[free]).max():.3e} N, last increment {np.abs(du).max():.3e} m"
+                      + (f"; the teeth came apart {reseats} times" if reseats else ""))
 
 
 def static_states(model: Model, omega1: float, theta1, U0, F_ext, *, backend="numpy",
@@ -339,8 +346,9 @@ def _rigid_mesh_load(model: Model, theta1: float, backend: str, base=None):
     generalised mesh force: δ with the mesh torque on the pinion t(U_0 + δ r) = C_m
     (r: unit rotation θ_z of every pinion node; U_0 = ``base``, zero by default:
     rigid bodies at their centres). A 1-D Newton on δ, doubling δ while the
-    teeth are apart (the drive flanks close for δ > 0). Returns (f_M (n_dof,),
-    δ r (n_dof,))."""
+    teeth are apart (the drive flanks close for δ > 0; a δ ≤ 0 with the teeth
+    apart restarts from |δ|). Returns (f_M (n_dof,), δ r (n_dof,)); a
+    StaticError when no rotation brings the teeth into contact."""
     mesh = model.mesh
     torque = model.config.operating.input_torque
     base = np.zeros(model.n_dof) if base is None else np.asarray(base, float)
@@ -360,6 +368,10 @@ def _rigid_mesh_load(model: Model, theta1: float, backend: str, base=None):
         delta += step
         if abs(step) < 1e-14 * abs(delta):
             break
+    if not (np.isfinite(delta) and kt > 0):
+        raise StaticError(f"the pinion could not be turned into mesh contact at θ1 = "
+                          f"{theta1:.6f} rad (rotation {delta:.3e} rad): do the gears mesh at "
+                          "this centre distance?")
     f = np.zeros(model.n_dof)
     f[mesh.dofs] = mesh.evaluate((base + delta * rot)[mesh.dofs], theta1,
                                  backend=backend).gen_force
