@@ -233,17 +233,21 @@ def test_newton_matrix_woodbury_solve_equals_the_dense_solve(spur):
     r, T_nl, *_ = static._assemble(model, res.displacement, 0.0, res.speed_rpm * np.pi / 30,
                                    static_loads(model), "numpy")
     nm = static._NewtonMatrix(model, free)
+
+    def dense(T_nl):     # K on the free DOFs with the nonlinear block of T_nl
+        T = model.K_dense[np.ix_(free, free)]
+        T[np.ix_(nm.nl, nm.nl)] = nm._block(T_nl)
+        return T
+
     dense_first = nm.solve(T_nl, -r[free])          # no base yet: the sparse LU solve
-    ref = np.linalg.solve(nm._tangent(T_nl), -r[free])
+    ref = np.linalg.solve(dense(T_nl), -r[free])
     assert np.max(np.abs(dense_first - ref)) < 1e-10 * np.max(np.abs(ref))
     nm.set_base(T_nl)
     rng = np.random.default_rng(5)
     E = rng.standard_normal(T_nl.shape)
     T1 = T_nl + 0.05 * np.abs(T_nl).max() * (E + E.T) / 2
     rhs = rng.standard_normal(len(free))
-    T = model.K_dense[np.ix_(free, free)]
-    T[np.ix_(nm.nl, nm.nl)] = nm._block(T1)
-    ref = np.linalg.solve(T, rhs)
+    ref = np.linalg.solve(dense(T1), rhs)
     assert np.max(np.abs(nm.solve(T1, rhs) - ref)) < 1e-8 * np.max(np.abs(ref))
     assert np.max(np.abs(nm.solve(T_nl, -r[free]) - dense_first)) < 1e-8 * np.max(np.abs(dense_first))
 
@@ -310,10 +314,7 @@ def test_pinion_that_cannot_reach_contact_is_a_static_error(spur, monkeypatch):
     returning the rotation its doubling overflowed to."""
     import tgear.static as static
     model, _ = spur
-    o, sh = model.offsets["pinion_shaft"], model.shafts["pinion_shaft"]
-    rot = np.zeros(model.n_dof)
-    rot[o + 5: o + sh.n_dof: 6] = 1.0
-    apart = -rot[model.mesh.dofs]
+    apart = -static._pinion_rotation(model)[model.mesh.dofs]
     cls = type(model.mesh)
     orig = cls.evaluate
     monkeypatch.setattr(cls, "evaluate", lambda self, q, th, **kw: orig(self, apart, th, **kw))

@@ -185,11 +185,6 @@ class _NewtonMatrix:
     def _block(self, T_nl):
         return T_nl[np.ix_(self.keep, self.keep)]
 
-    def _tangent(self, T_nl):
-        T = self.model.K_dense[np.ix_(self.free, self.free)]
-        T[np.ix_(self.nl, self.nl)] = self._block(T_nl)
-        return T
-
     def _sparse_lu(self, T_nl):
         """SuperLU factors of T: the sparse K on the free DOFs with its nonlinear
         block replaced by ``T_nl``'s (0.2 ms for the paper's spur model against
@@ -341,6 +336,14 @@ def _damped_step(model, U, free, du, length_scale):
 
 # ------------------------------------------------------------- rigid bodies
 
+def _pinion_rotation(model: Model) -> np.ndarray:
+    """(n_dof,) unit rigid rotation of the pinion shaft: θ_z = 1 at every node."""
+    o, sh = model.offsets["pinion_shaft"], model.shafts["pinion_shaft"]
+    rot = np.zeros(model.n_dof)
+    rot[o + 5: o + sh.n_dof: 6] = 1.0
+    return rot
+
+
 def _rigid_mesh_load(model: Model, theta1: float, backend: str, base=None):
     """The pinion's rigid rotation that makes the mesh transmit C_m, and its
     generalised mesh force: δ with the mesh torque on the pinion t(U_0 + δ r) = C_m
@@ -352,10 +355,7 @@ def _rigid_mesh_load(model: Model, theta1: float, backend: str, base=None):
     mesh = model.mesh
     torque = model.config.operating.input_torque
     base = np.zeros(model.n_dof) if base is None else np.asarray(base, float)
-    rot = np.zeros(model.n_dof)
-    for name in ("pinion_shaft",):
-        o, sh = model.offsets[name], model.shafts[name]
-        rot[o + 5: o + sh.n_dof: 6] = 1.0
+    rot = _pinion_rotation(model)
     delta = torque / (model.gear_pair.base_radius1 ** 2 * max(mesh.mean_stiffness(), 1.0))
     for _ in range(200):
         st = mesh.evaluate((base + delta * rot)[mesh.dofs], theta1, backend=backend)
@@ -439,9 +439,6 @@ def solve_static(model: Model, speed_rpm: float, *, n_positions: int = 24,
     F_ext = static_loads(model)
     f_mesh, rot = _rigid_mesh_load(model, 0.0, backend)
     X_R, tilts = _rigid_body_position(model, omega1, F_ext, f_mesh, backend)
-    # the journals' displacement moves the centres apart or together: seat the
-    # pinion again from X_R so that the first state has its teeth in contact
-    rot = _rigid_mesh_load(model, 0.0, backend, base=X_R)[1]
     fixed = brake_dof(model)
     newton = _NewtonMatrix(model, np.setdiff1d(np.arange(model.n_dof), [fixed]))
     U, st0, F, J, it = static_state(model, omega1, 0.0, X_R + rot, F_ext, backend=backend,
