@@ -95,3 +95,30 @@ def test_reduction_basis_is_reused_across_speeds_only_when_the_structure_is():
             for v in (3000.0, 5000.0))
     assert c.reduction is not d.reduction and len(model.reductions) == 3
     assert np.allclose(c.reduction.basis, d.reduction.basis, atol=1e-9)
+
+
+def test_reduced_setup_damps_each_reduced_mode_by_zeta(spur):
+    """With a cutoff the modal damping is that of the reduced model, ζ on each of
+    its flexible modes: Φ_rᵀ (C − Ω1 G_r) Φ_r = diag(2 ζ ω_r) for the modes of
+    (M_r, K_r + K̄_M + sym K_b) (1e-10 of the largest entry). Its damped modes in
+    [1 Hz, 10 kHz) stay those of the full model (C_modal of all 420 DOFs): the
+    63 frequencies within 0.5 % (measured 0.44 %; projecting the full model's
+    damping, Tᵀ C T, gives 0.41 %), the damping ratios within 0.003 (0.0020;
+    projected 0.0016), at 5013 rpm."""
+    import scipy.linalg as sla
+    from tgear.modal import complex_modes
+    s = setup_dynamics(spur, 5013.38, backend="numpy", reduction_cutoff_hz=24e3)
+    lin, red = s.linear, s.reduction
+    w2, phi = sla.eigh(s.K + red.matrix_on_retained(lin.K_conservative - lin.K_structure), s.M)
+    w = np.sqrt(np.clip(w2, 0.0, None))
+    d = np.where(w > 2 * np.pi * 1e-2, 2 * lin.zeta * w, 0.0)
+    D = phi.T @ (s.C - red.matrix(lin.G)) @ phi
+    assert np.abs(D - np.diag(d)).max() < 1e-10 * d.max()
+    f, z, lam, _ = complex_modes(lin.M, lin.C_total, lin.K_total)
+    fr, zr, lam_r, _ = complex_modes(s.M, s.C + red.matrix_on_retained(lin.C_bearing),
+                                     s.K + red.matrix_on_retained(lin.K_mesh + lin.K_bearing))
+    band = (f >= 1.0) & (f < 10e3)
+    j = np.argmin(np.abs(lam_r[None, :] - lam[band, None]), axis=1)
+    assert band.sum() == 63
+    assert np.max(np.abs(fr[j] - f[band]) / f[band]) < 5e-3
+    assert np.max(np.abs(zr[j] - z[band])) < 3e-3

@@ -164,6 +164,24 @@ def test_unit_rows_and_block_structure():
     assert Kr[blocks[0], blocks[0]] == pytest.approx(guyan, rel=1e-10)
 
 
+def test_matrix_on_retained_equals_the_projection_and_refuses_other_entries():
+    """An A nonzero on the retained rows and columns only (a film, a mean mesh
+    stiffness): matrix_on_retained(A) equals Tᵀ A T (1e-12 of its largest entry);
+    one entry outside them is refused, naming it."""
+    M, K, b, rng = spd_system()
+    r = craig_bampton(M, K, b, n_modes=4)
+    A = np.zeros((40, 40))
+    A[np.ix_(b, b)] = rng.normal(size=(len(b), len(b)))
+    ref = r.matrix(A)
+    assert np.abs(r.matrix_on_retained(A) - ref).max() < 1e-12 * np.abs(ref).max()
+    i = int(np.setdiff1d(np.arange(40), b)[0])
+    A[i, b[0]] = 1.0
+    with pytest.raises(ValueError, match=rf"A\[{i}, {b[0]}\] = 1.000e\+00: nonzero outside"):
+        r.matrix_on_retained(A)
+    with pytest.raises(ValueError, match="shape"):
+        r.matrix_on_retained(np.zeros((3, 3)))
+
+
 def test_coordinates_expand_vector_and_index():
     """coordinates inverts expand on span T (1e-12) and keeps the retained values
     exactly for any U; vector/expand act on columns; index maps retained DOFs

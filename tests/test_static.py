@@ -320,3 +320,25 @@ def test_pinion_that_cannot_reach_contact_is_a_static_error(spur, monkeypatch):
     monkeypatch.setattr(cls, "evaluate", lambda self, q, th, **kw: orig(self, apart, th, **kw))
     with pytest.raises(static.StaticError, match="could not be turned into mesh contact"):
         static._rigid_mesh_load(model, 0.0, "numpy")
+
+
+def test_rigid_body_position_solves_each_shafts_equations(spur):
+    """X_R (both shafts' Newton in lock step) satisfies each shaft's rigid-body
+    equations R_sᵀ (F_ext − f_M − K X_R + F_b(X_R)) = 0 to 1e-9 of R_sᵀ F_ext
+    (f_M: the mesh load of the pinion's rigid rotation), with the journals
+    inside their clearances."""
+    from tgear.loads import rigid_modes
+    from tgear.static import _rigid_mesh_load
+    model, res = spur
+    X = res.rigid_displacement
+    F_ext = static_loads(model)
+    f_mesh, _ = _rigid_mesh_load(model, 0.0, "numpy")
+    F, _ = bearing_terms(model, X, None, SPEED * 2 * np.pi / 60)
+    Fb = np.zeros(model.n_dof)
+    for i, d in enumerate(model.bearing_dofs):
+        Fb[d] += F[i]
+        assert np.hypot(*X[d]) < model.bearings[i].bearing.clearance
+    for shaft in ("pinion_shaft", "gear_shaft"):
+        R = rigid_modes(model, shaft)
+        g = R.T @ (F_ext - f_mesh - model.K_dense @ X + Fb)
+        assert np.abs(g).max() < 1e-9 * np.abs(R.T @ (F_ext - f_mesh)).max(), shaft

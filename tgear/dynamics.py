@@ -32,6 +32,7 @@ from .bearing import BearingBatch, BearingError, journal_error
 from .integrator import CondensedNewmark, NewtonFailure
 from .linearise import linear_system
 from .loads import Imbalance, brake_dof, static_loads
+from .modal import modal_damping_matrix
 from .static import solve_static
 
 __all__ = ["SimulationError", "Trajectory", "run_dynamics", "DynamicSetup", "setup_dynamics",
@@ -263,7 +264,7 @@ def setup_dynamics(model, speed_rpm, *, bearing_model="nonlinear", mesh_model="n
     lin = linear_system(model, speed_rpm, static=static, zeta=zeta)
     omega1 = speed_rpm * 2 * np.pi / 60
     M = lin.M
-    C = lin.C_modal + lin.G
+    C = lin.G.copy()          # the damping other than the modal one
     K = lin.K_structure.copy()
     U0 = static.displacement
     F = static_loads(model)
@@ -304,17 +305,38 @@ def setup_dynamics(model, speed_rpm, *, bearing_model="nonlinear", mesh_model="n
               else float(reduction_cutoff_hz) or None)
     red, U0i = None, U0
     if cutoff:
-        red = reduce_structure(model, M, K, F, nl, cutoff, U0)
-        M, C, K, F = red.matrix(M), red.matrix(C), red.matrix(K), red.vector(F)
+        rs = reduce_structure(model, M, K, F, nl, cutoff, U0)
+        red = rs.reduction
+        # what K_conservative, C add to K, Ω1 G (films, mean mesh) acts on retained DOFs
+        K_cons = rs.K + red.matrix_on_retained(lin.K_conservative - K)
+        C_rest = red.matrix_on_retained(C - lin.G)
+        # ζ on every mode of the reduced model (its M and K_conservative): as close
+        # to the full model's R and RMS as the projected full-model damping Tᵀ C T
+        # (docs/dynamics.md), without the full model's eigen-solution
+        C = modal_damping_matrix(rs.M, K_cons, lin.zeta) + omega1 * rs.G + C_rest
+        M, K, F = rs.M, rs.K, red.vector(F)
         nl = red.index(nl)
         unbalance = unbalance.remapped(lambda d: red.index([d])[0])
         U0i = red.coordinates(U0)
+    else:
+        C = lin.C_modal + C
     return DynamicSetup(model, float(speed_rpm), omega1, bearing_model, mesh_model, static, lin,
                         M, C, K, F, nl, mesh_pos, bearing_pos, dt, n_steps, imbalance, backend,
                         unbalance, phases, reduction=red, U0=U0i)
 
 
-def reduce_structure(model, M, K, F, nl, cutoff_hz, U0):
+@dataclass(frozen=True)
+class ReducedStructure:
+    """A Craig–Bampton basis T and the structure's matrices on it (read-only; cached
+    together in ``model.reductions``)."""
+
+    reduction: object     # tgear.reduction.Reduction
+    M: np.ndarray         # Tᵀ M T
+    K: np.ndarray         # Tᵀ K T
+    G: np.ndarray         # Tᵀ G T per unit pinion speed (rad/s)
+
+
+def reduce_structure(model, M, K, F, nl, cutoff_hz, U0) -> ReducedStructure:
     """The Craig–Bampton reduction (:func:`tgear.reduction.craig_bampton`) of the
     step's linear structure: retained are the nonlinear DOFs, the journals, the
     six DOFs of both body centres (imbalance, transmission error) and the brake;
@@ -337,18 +359,25 @@ def reduce_structure(model, M, K, F, nl, cutoff_hz, U0):
     F_interior = np.array(F, dtype=float)
     F_interior[retained] = 0.0
     key = (float(cutoff_hz), tuple(retained), _digest(M), _digest(K), _digest(F_interior))
-    red = model.reductions.get(key)
-    if red is None:
+    rs = model.reductions.get(key)
+    if rs is None:
         red = craig_bampton(M, 0.5 * (K + K.T), np.array(retained, int), cutoff_hz=cutoff_hz,
                             load_vectors=F)
+        rs = ReducedStructure(red, *(_read_only(red.matrix(A)) for A in (M, K, model.G)))
         if len(model.reductions) >= 8:      # linear bearings: a basis per speed
             model.reductions.pop(next(iter(model.reductions), None), None)
-        model.reductions[key] = red
+        model.reductions[key] = rs
+    red = rs.reduction
     err = np.linalg.norm(red.expand(red.coordinates(U0)) - U0) / max(np.linalg.norm(U0), 1e-300)
     if err > 1e-8:
         raise SimulationError(f"reduction_cutoff_kHz = {cutoff_hz / 1e3:g}: the reduced basis "
                               f"misses the static state by {err:.2e} (relative)")
-    return red
+    return rs
+
+
+def _read_only(a) -> np.ndarray:
+    a.setflags(write=False)
+    return a
 
 
 def _digest(a) -> bytes:

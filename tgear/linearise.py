@@ -17,17 +17,23 @@ M ẍ + (C + C_b + Ω1 G) ẋ + (K_S + K_C + K̄_M + K_b) x = …, with
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
-from .modal import modal_damping_matrix
+from .modal import check_damping_ratio, modal_damping_matrix
 
 __all__ = ["LinearSystem", "linear_system", "mean_mesh_stiffness", "bearing_matrices"]
 
 
 @dataclass(frozen=True)
 class LinearSystem:
-    """Dense matrices of the linearised model at one speed (n_dof × n_dof)."""
+    """Dense matrices of the linearised model at one speed (n_dof × n_dof).
+
+    ``C_modal`` is computed when first read (its eigen-solution is the largest
+    part of a linearisation: ~25 ms at 420 DOFs); a reduced time integration
+    does not read it (:func:`tgear.dynamics.setup_dynamics` damps the reduced
+    model's own modes)."""
 
     speed_rpm: float
     M: np.ndarray
@@ -35,9 +41,15 @@ class LinearSystem:
     K_mesh: np.ndarray        # mean K_M
     K_bearing: np.ndarray
     C_bearing: np.ndarray
-    C_modal: np.ndarray
+    zeta: float               # the modal damping ratio of C_modal
     G: np.ndarray             # Ω1 G
     static: object
+
+    @cached_property
+    def C_modal(self) -> np.ndarray:
+        """The modal damping C = M Φ diag(2 ζ ω_k) Φᵀ M of (M, K_conservative)
+        (:func:`tgear.modal.modal_damping_matrix`)."""
+        return modal_damping_matrix(self.M, self.K_conservative, self.zeta)
 
     @property
     def K_conservative(self) -> np.ndarray:
@@ -91,6 +103,6 @@ def linear_system(model, speed_rpm, *, static=None, zeta=None, mesh_scale: float
     Ks = model.K_dense
     Km = mesh_scale * mean_mesh_stiffness(model, static)
     Kb, Cb = bearing_matrices(model, static)
-    C = modal_damping_matrix(model.M, Ks + Km + 0.5 * (Kb + Kb.T), zeta)
+    zeta = check_damping_ratio(zeta)
     G = (speed_rpm * 2 * np.pi / 60) * model.G.toarray()
-    return LinearSystem(float(speed_rpm), M, Ks, Km, Kb, Cb, C, G, static)
+    return LinearSystem(float(speed_rpm), M, Ks, Km, Kb, Cb, zeta, G, static)

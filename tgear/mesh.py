@@ -351,7 +351,15 @@ class GearMesh:
 
         The curve is smooth between the θ1 where a point enters or leaves the
         zone; Gauss–Legendre on each such piece (exact for the ``iso`` law).
+        Computed once per ``n_gauss`` (the mesh is immutable; ~1 ms, read by
+        every static solution and dynamic set-up).
         """
+        cache = self.__dict__.setdefault("_mean_stiffness_cache", {})
+        if n_gauss not in cache:
+            cache[n_gauss] = self._mean_stiffness(n_gauss)
+        return cache[n_gauss]
+
+    def _mean_stiffness(self, n_gauss: int) -> float:
         p = self.base_pitch
         brk = np.concatenate([(self.shift / p) % 1.0,
                               ((self.xi_E - self.xi_A + self.shift) / p) % 1.0, [0.0, 1.0]])

@@ -40,6 +40,13 @@ def undamped_modes(M, K, rigid_tol_hz: float = 1e-2):
     return f, phi
 
 
+def check_damping_ratio(zeta) -> float:
+    """ζ as a float; a ValueError unless it is finite and ≥ 0."""
+    if not (np.isfinite(zeta) and zeta >= 0):
+        raise ValueError(f"zeta = {zeta!r}: the modal damping ratio must be a finite number ≥ 0")
+    return float(zeta)
+
+
 def modal_damping_matrix(M, K, zeta: float, rigid_tol_hz: float = 1e-2):
     """C = M Φ diag(2 ζ ω_k) Φᵀ M over the flexible modes (Φᵀ M Φ = I); M dense
     or sparse, ζ ≥ 0.
@@ -55,8 +62,7 @@ def modal_damping_matrix(M, K, zeta: float, rigid_tol_hz: float = 1e-2):
     """
     import scipy.sparse as sp
     from scipy.linalg.blas import dsyrk
-    if not (np.isfinite(zeta) and zeta >= 0):
-        raise ValueError(f"zeta = {zeta!r}: the modal damping ratio must be a finite number ≥ 0")
+    check_damping_ratio(zeta)
     f, phi = undamped_modes(M, K, rigid_tol_hz)
     d = np.where(f > 0, 4 * np.pi * zeta * f, 0.0)   # 2 ζ ω_k
     W = np.asarray(sp.csr_matrix(M) @ phi) * np.sqrt(d)

@@ -147,8 +147,9 @@ class Model:
 
     @cached_property
     def reductions(self) -> dict:
-        """Craig–Bampton bases already built for this model, by the matrices, load
-        pattern, retained DOFs and cutoff they came from
+        """Craig–Bampton bases already built for this model, with the structure's
+        matrices on them (:class:`tgear.dynamics.ReducedStructure`), by the
+        matrices, load pattern, retained DOFs and cutoff they came from
         (:func:`tgear.dynamics.reduce_structure`: with nonlinear mesh and bearings the
         structure, and so its basis, is the same at every speed)."""
         return {}

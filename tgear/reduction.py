@@ -96,6 +96,25 @@ class Reduction:
         AT = A @ self.basis
         return self.basis.T @ np.asarray(AT)
 
+    def matrix_on_retained(self, A) -> np.ndarray:
+        """Tᵀ A T of a dense (n, n) A that is zero outside the retained rows and
+        columns (films, a mean mesh stiffness): A[b, b] in the top-left block, by
+        T[retained] = [I 0 0] — exact, without the two products. A ValueError
+        when A has a nonzero entry elsewhere."""
+        A = np.asarray(A, dtype=float)
+        n, b, nb = self.basis.shape[0], self.retained, self.n_retained
+        if A.shape != (n, n):
+            raise ValueError(f"A has shape {A.shape}: allowed ({n}, {n})")
+        outside = A.copy()
+        outside[np.ix_(b, b)] = 0.0
+        if np.any(outside):
+            i, j = np.argwhere(outside)[0]
+            raise ValueError(f"A[{i}, {j}] = {A[i, j]:.3e}: nonzero outside the retained "
+                             "rows and columns (use matrix)")
+        out = np.zeros((self.n_reduced, self.n_reduced))
+        out[:nb, :nb] = A[np.ix_(b, b)]
+        return out
+
     def vector(self, F) -> np.ndarray:
         """Tᵀ F: (n_r,) for F (n,), (n_r, k) for F (n, k) (loads as columns)."""
         F = np.asarray(F, dtype=float)

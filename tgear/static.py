@@ -299,7 +299,7 @@ def static_states(model: Model, omega1: float, theta1, U0, F_ext, *, backend="nu
         if done.all():
             return U, st
         du = newton.solve(T_nl, -r[:, free])
-        for i in np.flatnonzero(~done):
+        for i in np.flatnonzero(~done & _shortened(model, U, free, du)):
             du[i] = _damped_step(model, U[i], free, du[i], length_scale)
         du[done] = 0.0
         U[:, free] += du
@@ -312,6 +312,20 @@ def static_states(model: Model, omega1: float, theta1, U0, F_ext, *, backend="nu
                       f"{omega1 * 60 / (2 * np.pi):.1f} rpm after {max_iter} iterations: "
                       f"residual {np.abs(r[i, free]).max():.3e} N, last increment "
                       f"{np.abs(du[i]).max():.3e} m")
+
+
+def _shortened(model, U, free, du) -> np.ndarray:
+    """(m,) bool: the states U (m, n_dof) whose increments du (m, n_free)
+    :func:`_damped_step` would shorten (it returns the others unchanged)."""
+    full = np.zeros((len(U), model.n_dof))
+    full[:, free] = du
+    out = np.zeros(len(U), bool)
+    for site in model.bearings:
+        d, c = site.dofs[:2], site.bearing.clearance
+        new = U[:, d] + full[:, d]
+        out |= ((np.hypot(full[:, d[0]], full[:, d[1]]) > 0.2 * c)
+                | (np.hypot(new[:, 0], new[:, 1]) >= 0.995 * c))
+    return out
 
 
 def _damped_step(model, U, free, du, length_scale):
@@ -379,36 +393,45 @@ def _rigid_mesh_load(model: Model, theta1: float, backend: str, base=None):
 
 
 def _rigid_body_position(model: Model, omega1, F_ext, f_mesh, backend):
-    """X_R: per shaft, R_sᵀ (F_ext − f_M − K_C R_s r + F_b(R_s r)) = 0 by Newton."""
+    """X_R: per shaft, R_sᵀ (F_ext − f_M − K_C R_s r + F_b(R_s r)) = 0 by Newton.
+
+    The shafts' problems are independent (a journal's film depends on its own
+    position only, and R_sᵀ K R_s' = 0 between shafts), so their Newton
+    iterations run in lock step on one film evaluation of all journals per
+    iteration; a shaft that has converged is held. Each shaft's iterates are
+    those of its own Newton alone."""
+    shafts = ("pinion_shaft", "gear_shaft")
+    R = {sh: rigid_modes(model, sh) for sh in shafts}
+    rhs = {sh: R[sh].T @ (F_ext - f_mesh) for sh in shafts}
+    KR = {sh: R[sh].T @ (model.K @ R[sh]) for sh in shafts}
+    sites = {sh: [i for i, b in enumerate(model.bearings) if b.shaft == sh] for sh in shafts}
+    Rd = {sh: np.array([R[sh][model.bearings[i].dofs[:2]] for i in sites[sh]]) for sh in shafts}
+    c = {sh: min(model.bearings[i].bearing.clearance for i in sites[sh]) for sh in shafts}
+    r = {sh: np.zeros(4) for sh in shafts}
+    pending, res = list(shafts), {}
     X = np.zeros(model.n_dof)
-    tilts = {}
-    for shaft in ("pinion_shaft", "gear_shaft"):
-        R = rigid_modes(model, shaft)
-        rhs = R.T @ (F_ext - f_mesh)
-        KR = R.T @ (model.K @ R)
-        sites = [i for i, b in enumerate(model.bearings) if b.shaft == shaft]
-        Rd = np.array([R[model.bearings[i].dofs[:2]] for i in sites])   # (nb, 2, 4)
-        r = np.zeros(4)
-        c = min(model.bearings[i].bearing.clearance for i in sites)
-        for it in range(100):
-            U = X + R @ r
-            F, J = bearing_terms(model, U, None, omega1, backend=backend)
+    for _ in range(100):
+        U = sum(R[sh] @ r[sh] for sh in shafts)
+        F, J = bearing_terms(model, U, None, omega1, backend=backend)
+        for sh in list(pending):
             # R_sᵀ F_b and R_sᵀ K_b R_s over this shaft's journals (K_b = −∂F/∂u)
-            g = rhs - KR @ r + np.einsum("bik,bi->k", Rd, F[sites])
-            Jg = KR - np.einsum("bik,bij,bjl->kl", Rd, J[sites][:, :, :2], Rd)
+            g = res[sh] = rhs[sh] - KR[sh] @ r[sh] + np.einsum("bik,bi->k", Rd[sh], F[sites[sh]])
+            Jg = KR[sh] - np.einsum("bik,bij,bjl->kl", Rd[sh], J[sites[sh]][:, :, :2], Rd[sh])
             dr = np.linalg.solve(Jg, g)
-            step = np.abs(R @ dr).max()
-            if step > 0.1 * c:
-                dr *= 0.1 * c / step
-            r = _keep_inside(model, shaft, X, R, r, dr)
-            if np.abs(R @ dr).max() < 1e-13 * c * 1e3 and np.abs(g).max() < 1e-9 * max(np.abs(rhs).max(), 1):
-                break
-        else:
-            raise StaticError(f"rigid-body position of the {shaft} did not converge at "
-                              f"{omega1 * 60 / (2 * np.pi):.1f} rpm: residual {np.abs(g).max():.3e}")
-        X += R @ r
-        tilts[shaft] = (float(r[2]), float(r[3]))
-    return X, tilts
+            step = np.abs(R[sh] @ dr).max()
+            if step > 0.1 * c[sh]:
+                dr *= 0.1 * c[sh] / step
+            r[sh] = _keep_inside(model, sh, X, R[sh], r[sh], dr)
+            if (np.abs(R[sh] @ dr).max() < 1e-13 * c[sh] * 1e3
+                    and np.abs(g).max() < 1e-9 * max(np.abs(rhs[sh]).max(), 1)):
+                pending.remove(sh)
+        if not pending:
+            break
+    else:
+        raise StaticError(f"rigid-body position of the {pending[0]} did not converge at "
+                          f"{omega1 * 60 / (2 * np.pi):.1f} rpm: residual {np.abs(res[pending[0]]).max():.3e}")
+    return sum(R[sh] @ r[sh] for sh in shafts), {sh: (float(r[sh][2]), float(r[sh][3]))
+                                                 for sh in shafts}
 
 
 def _keep_inside(model, shaft, X, R, r, dr):
