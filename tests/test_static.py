@@ -214,6 +214,7 @@ def test_woodbury_positions_equal_dense_newton(spur, monkeypatch):
     force and stiffness curves of dense Newton solves at every iteration."""
     import tgear.static as static
     model, fast = spur
+    fast.transmission_error     # solved (lazily) with the Woodbury base, before the patch
     monkeypatch.setattr(static._NewtonMatrix, "set_base", lambda self, T_nl: None)
     dense = solve_static(model, fast.speed_rpm, n_positions=len(fast.theta1))
     te = np.ptp(dense.transmission_error)
@@ -221,6 +222,23 @@ def test_woodbury_positions_equal_dense_newton(spur, monkeypatch):
     for name in ("mesh_force_curve", "mesh_stiffness_curve", "displacement"):
         a, b = getattr(fast, name), getattr(dense, name)
         assert np.max(np.abs(a - b)) < 1e-9 * np.max(np.abs(b)), name
+
+
+def test_static_curves_are_solved_once_when_first_read(spur, monkeypatch):
+    """solve_static leaves the positions along the mesh period unsolved (a
+    dynamic set-up reads none of them); the first read of a curve solves them
+    all, once, and gives the curves the fixture solved."""
+    import tgear.static as static
+    model, ref = spur
+    calls = []
+    solve = static.static_states
+    monkeypatch.setattr(static, "static_states", lambda *a, **k: calls.append(1) or solve(*a, **k))
+    res = solve_static(model, ref.speed_rpm, n_positions=len(ref.theta1))
+    assert calls == []
+    assert np.array_equal(res.transmission_error, ref.transmission_error)
+    for name in ("mesh_force_curve", "mesh_stiffness_curve"):
+        assert np.array_equal(getattr(res, name), getattr(ref, name)), name
+    assert calls == [1]
 
 
 def test_newton_matrix_woodbury_solve_equals_the_dense_solve(spur):

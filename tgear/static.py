@@ -13,7 +13,9 @@
    iteration) and the brake rotation held (the torsional rigid mode). This is
    the paper's eq. (5) written on U: K_S X_R = 0 for a rigid motion and the
    mounting errors δe_R = −Vᵀ X_R enter the mesh through U.
-3. Quasi-static transmission error and mesh stiffness over one mesh period.
+3. Quasi-static transmission error and mesh stiffness over one mesh period,
+   solved when first read (a dynamic set-up with the nonlinear mesh reads
+   none of them: ~25 ms of its static solution).
 
 Units SI. The bearing ``load`` is the force the journal transmits to the
 bearing (= −F_b0, the film force on the journal reversed), i.e. the external
@@ -22,7 +24,8 @@ load the film carries.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -61,14 +64,32 @@ class StaticResult:
     nominal_mesh_force: float         # C_m / (R_b1 cos β_b) (N)
     bearings: tuple
     theta1: np.ndarray                # pinion angles over one mesh period (rad)
-    transmission_error: np.ndarray    # R_b1 θ_z1 + R_b2 θ_z2 at the body centres (m)
-    mesh_force_curve: np.ndarray      # F_mesh(θ1) (N)
-    mesh_stiffness_curve: np.ndarray  # tangent Σ k over the active points (N/m)
     center_distance: float
     operating_pressure_angle: float
     shaft_tilts: dict                 # shaft -> (θ_x, θ_y) of the rigid-body position (rad)
     mesh_state: object                # MeshState at θ1 = 0 (load distribution)
     iterations: int
+    # () -> (TE, F_mesh, k_mesh) at theta1: the static states there (static_states)
+    solve_curves: object = field(default=None, repr=False, compare=False)
+
+    @cached_property
+    def _curves(self) -> tuple:
+        return self.solve_curves()
+
+    @property
+    def transmission_error(self) -> np.ndarray:
+        """R_b1 θ_z1 + R_b2 θ_z2 at the body centres (m) at ``theta1``."""
+        return self._curves[0]
+
+    @property
+    def mesh_force_curve(self) -> np.ndarray:
+        """F_mesh(θ1) (N) at ``theta1``."""
+        return self._curves[1]
+
+    @property
+    def mesh_stiffness_curve(self) -> np.ndarray:
+        """The tangent Σ k over the active points (N/m) at ``theta1``."""
+        return self._curves[2]
 
     @property
     def elastic_displacement(self) -> np.ndarray:
@@ -462,21 +483,23 @@ def solve_static(model: Model, speed_rpm: float, *, n_positions: int = 24,
     F_ext = static_loads(model)
     f_mesh, rot = _rigid_mesh_load(model, 0.0, backend)
     X_R, tilts = _rigid_body_position(model, omega1, F_ext, f_mesh, backend)
-    fixed = brake_dof(model)
-    newton = _NewtonMatrix(model, np.setdiff1d(np.arange(model.n_dof), [fixed]))
-    U, st0, F, J, it = static_state(model, omega1, 0.0, X_R + rot, F_ext, backend=backend,
-                                    newton=newton)
+    U, st0, F, J, it = static_state(model, omega1, 0.0, X_R + rot, F_ext, backend=backend)
     theta = np.arange(n_positions) * model.mesh.mesh_angle / n_positions
-    Ui, st = static_states(model, omega1, theta, U, F_ext, backend=backend, newton=newton)
-    te = np.array([transmission_error(model, u) for u in Ui])
-    fm, km = np.asarray(st.total_force, float), np.asarray(st.mesh_stiffness, float)
+
+    def curves():
+        # from the state at θ1 = 0, with its converged tangent as the Woodbury base
+        newton = _NewtonMatrix(model, np.setdiff1d(np.arange(model.n_dof), [brake_dof(model)]))
+        newton.set_base(_assemble(model, U, 0.0, omega1, F_ext, backend)[1])
+        Ui, st = static_states(model, omega1, theta, U, F_ext, backend=backend, newton=newton)
+        te = np.array([transmission_error(model, u) for u in Ui])
+        return te, np.asarray(st.total_force, float), np.asarray(st.mesh_stiffness, float)
     omegas = _journal_speeds(model, omega1)
     bearings = tuple(_bearing_state(s, U, F[i], J[i], omegas[i]) for i, s in enumerate(model.bearings))
     a, alpha = _operating_geometry(model, X_R)
     pair = model.gear_pair
     nominal = model.config.operating.input_torque / (pair.base_radius1 * np.cos(pair.base_helix_angle))
     return StaticResult(float(speed_rpm), U, X_R, float(st0.total_force), float(nominal), bearings,
-                        theta, te, fm, km, a, alpha, tilts, st0, it)
+                        theta, a, alpha, tilts, st0, it, curves)
 
 
 def transmission_error(model: Model, U) -> float:
