@@ -175,7 +175,37 @@ def _build():
                                             ang = unb[b, rr, 3] + unb[b, rr, 4] * t_new
                                             scr[b, o_F + 2 * rr] = ti.cos(ang)
                                             scr[b, o_F + 2 * rr + 1] = ti.sin(ang)
-                                        for i in range(n):
+                                        # four rows at a time: four independent sums
+                                        # (each row's in the same order as one at a time)
+                                        for i4 in range(n // 4):
+                                            i = 4 * i4
+                                            a0 = stepm[b, k, i, 2 * n]
+                                            a1 = stepm[b, k, i + 1, 2 * n]
+                                            a2 = stepm[b, k, i + 2, 2 * n]
+                                            a3 = stepm[b, k, i + 3, 2 * n]
+                                            for j in range(n):
+                                                x = scr[b, o_xt + j]
+                                                a0 += stepm[b, k, i, j] * x
+                                                a1 += stepm[b, k, i + 1, j] * x
+                                                a2 += stepm[b, k, i + 2, j] * x
+                                                a3 += stepm[b, k, i + 3, j] * x
+                                            for j in range(n):
+                                                x = scr[b, o_vt + j]
+                                                a0 += stepm[b, k, i, n + j] * x
+                                                a1 += stepm[b, k, i + 1, n + j] * x
+                                                a2 += stepm[b, k, i + 2, n + j] * x
+                                                a3 += stepm[b, k, i + 3, n + j] * x
+                                            for j in range(2 * nr):
+                                                x = scr[b, o_F + j]
+                                                a0 += stepm[b, k, i, 2 * n + 1 + j] * x
+                                                a1 += stepm[b, k, i + 1, 2 * n + 1 + j] * x
+                                                a2 += stepm[b, k, i + 2, 2 * n + 1 + j] * x
+                                                a3 += stepm[b, k, i + 3, 2 * n + 1 + j] * x
+                                            scr[b, o_xl + i] = a0
+                                            scr[b, o_xl + i + 1] = a1
+                                            scr[b, o_xl + i + 2] = a2
+                                            scr[b, o_xl + i + 3] = a3
+                                        for i in range(4 * (n // 4), n):
                                             acc = stepm[b, k, i, 2 * n]
                                             for j in range(n):
                                                 acc += stepm[b, k, i, j] * scr[b, o_xt + j]
