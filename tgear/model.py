@@ -197,7 +197,17 @@ class Model:
     def body_mass(self, shaft: str) -> float:
         """Mass of the gear body of a shaft: the lumped body plus the shaft
         segments across its face (kg) — the mass that carries the imbalance."""
-        sh = self._shaft(shaft)
+        self._shaft(shaft)    # the name checked
+        return self._body_masses[shaft if shaft.endswith("_shaft") else shaft + "_shaft"]
+
+    @cached_property
+    def _body_masses(self) -> dict:
+        """:meth:`body_mass` of each shaft, computed once (~1 ms each: the
+        element mass matrices; read by every dynamic set-up's imbalance)."""
+        return {k: self._body_mass(k) for k in self.shafts}
+
+    def _body_mass(self, shaft: str) -> float:
+        sh = self.shafts[shaft]
         lumped = sum(d.mass for d in sh.disks if d.node in sh.body_nodes)
         lo, hi = sh.z[sh.body_nodes[0]], sh.z[sh.body_nodes[-1]]
         segs = sum(el.M()[np.ix_([0, 6], [0, 6])].sum() for a, el in zip(sh.z[:-1], sh.elements)
