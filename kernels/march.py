@@ -175,8 +175,9 @@ def _build():
                                             ang = unb[b, rr, 3] + unb[b, rr, 4] * t_new
                                             scr[b, o_F + 2 * rr] = ti.cos(ang)
                                             scr[b, o_F + 2 * rr + 1] = ti.sin(ang)
-                                        # four rows at a time: four independent sums
-                                        # (each row's in the same order as one at a time)
+                                        # four rows at a time: four independent sums sharing
+                                        # each load of x̃_j, ṽ_j (LLVM vectorises the sums its
+                                        # own way: results change at rounding level)
                                         for i4 in range(n // 4):
                                             i = 4 * i4
                                             a0 = stepm[b, k, i, 2 * n]

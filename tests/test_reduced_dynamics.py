@@ -27,8 +27,10 @@ def _rms(traj, n):
 def test_reduced_R_and_rms_converge_to_full_model(spur):
     """At the contact-loss resonance (5500 rpm, nonlinear films and mesh), R and
     the RMS reactions of the reduced model approach the full model's as the
-    cutoff rises. Measured: R +0.24 % / +0.02 %, RMS 0.12 % / 0.013 % at 24 / 50 kHz;
-    bounds 0.5 % at 24 kHz (the config documentation's claim) and 0.1 % at 50."""
+    cutoff rises. Measured at 24 kHz: R +0.23 %, RMS 0.11 % (+0.24 %, 0.12 % with
+    the projected full-model damping used before session 9); at 50 kHz +0.02 % /
+    0.013 % (with the projected damping); bounds 0.5 % at 24 kHz (the config
+    documentation's claim) and 0.1 % at 50."""
     speed, n = 5500.0, 64
     full = run_dynamics(setup_dynamics(spur, speed, steps_per_mesh=n), **RUN)
     errs = []
@@ -97,6 +99,23 @@ def test_reduction_basis_is_reused_across_speeds_only_when_the_structure_is():
     assert np.allclose(c.reduction.basis, d.reduction.basis, atol=1e-9)
 
 
+@pytest.mark.parametrize("bearing_model, mesh_model", [("linear", "nonlinear"),
+                                                      ("nonlinear", "linear")])
+def test_reduced_damping_with_linear_films_or_mesh(spur, bearing_model, mesh_model):
+    """Linear films (K_b, C_b in the structure, a basis per speed) or the linear
+    mesh (K̄_M in it): the reduced C is the modal damping of (M_r, Tᵀ K_conservative T)
+    plus Tᵀ (Ω1 G + C_b) T, every product taken here by the projection
+    (Reduction.matrix) — 1e-9 of its largest entry."""
+    from tgear.modal import modal_damping_matrix
+    s = setup_dynamics(spur, 5013.38, backend="numpy", reduction_cutoff_hz=24e3,
+                       bearing_model=bearing_model, mesh_model=mesh_model)
+    lin, red = s.linear, s.reduction
+    other = lin.G + (lin.C_bearing if bearing_model == "linear" else 0.0)
+    ref = (modal_damping_matrix(red.matrix(lin.M), red.matrix(lin.K_conservative), lin.zeta)
+           + red.matrix(other))
+    assert np.abs(s.C - ref).max() < 1e-9 * np.abs(ref).max()
+
+
 def test_reduced_setup_damps_each_reduced_mode_by_zeta(spur):
     """With a cutoff the modal damping is that of the reduced model, ζ on each of
     its flexible modes: Φ_rᵀ (C − Ω1 G_r) Φ_r = diag(2 ζ ω_r) for the modes of
@@ -109,7 +128,7 @@ def test_reduced_setup_damps_each_reduced_mode_by_zeta(spur):
     from tgear.modal import complex_modes
     s = setup_dynamics(spur, 5013.38, backend="numpy", reduction_cutoff_hz=24e3)
     lin, red = s.linear, s.reduction
-    w2, phi = sla.eigh(s.K + red.matrix_on_retained(lin.K_conservative - lin.K_structure), s.M)
+    w2, phi = sla.eigh(red.matrix(lin.K_conservative), s.M)
     w = np.sqrt(np.clip(w2, 0.0, None))
     d = np.where(w > 2 * np.pi * 1e-2, 2 * lin.zeta * w, 0.0)
     D = phi.T @ (s.C - red.matrix(lin.G)) @ phi

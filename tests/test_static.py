@@ -230,6 +230,7 @@ def test_static_curves_are_solved_once_when_first_read(spur, monkeypatch):
     all, once, and gives the curves the fixture solved."""
     import tgear.static as static
     model, ref = spur
+    ref.transmission_error      # the fixture's curves solved before the count starts
     calls = []
     solve = static.static_states
     monkeypatch.setattr(static, "static_states", lambda *a, **k: calls.append(1) or solve(*a, **k))
@@ -239,6 +240,18 @@ def test_static_curves_are_solved_once_when_first_read(spur, monkeypatch):
     for name in ("mesh_force_curve", "mesh_stiffness_curve"):
         assert np.array_equal(getattr(res, name), getattr(ref, name)), name
     assert calls == [1]
+
+
+def test_static_result_pickles_with_its_curves(spur):
+    """A StaticResult pickles (a sweep's options travel to worker processes): the
+    curves go solved, the closure that solves them stays behind."""
+    import pickle
+    model, ref = spur
+    res = solve_static(model, ref.speed_rpm, n_positions=len(ref.theta1))
+    back = pickle.loads(pickle.dumps(res))
+    assert back.solve_curves is None
+    assert np.array_equal(back.transmission_error, ref.transmission_error)
+    assert np.array_equal(back.displacement, res.displacement)
 
 
 def test_newton_matrix_woodbury_solve_equals_the_dense_solve(spur):
@@ -279,6 +292,7 @@ def test_brake_or_bearing_on_a_gear_body_node(override, monkeypatch):
     import tgear.static as static
     model = build_model(tgear.load_config("paper_spur", overrides=override))
     fast = solve_static(model, SPEED, n_positions=4)
+    fast.transmission_error     # solved (lazily) with the Woodbury base, before the patch
     monkeypatch.setattr(static._NewtonMatrix, "set_base", lambda self, T_nl: None)
     dense = solve_static(model, SPEED, n_positions=4)
     # the scale: the TE itself (with the brake on the gear body the TE is constant)

@@ -695,6 +695,7 @@ class Dashboard:
         if analysis:
             self._set_progress(0, total, f"static solution at {ref_speed:g} rpm…")
             run.static = run_static(run.model, ref_speed)
+            run.static.transmission_error   # its curves solved here, not while drawing
         options = dict(imbalance=run.imbalance)
         t_sweep = time.perf_counter()
         if total == 1:   # one speed: keep its time response too

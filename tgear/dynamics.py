@@ -274,7 +274,10 @@ def setup_dynamics(model, speed_rpm, *, bearing_model="nonlinear", mesh_model="n
     if mesh_model == "nonlinear":
         parts.append(model.mesh.dofs)
     else:
-        # f_M ≈ f_M0 + K̄_M (U − U0): constant mesh stiffness about the static state
+        # f_M ≈ f_M0 + K̄_M (U − U0): constant mesh stiffness about the static state;
+        # its mean over the static positions (read by the runs) solved here, so that
+        # a StaticError of those positions is one of the set-up
+        static.mesh_stiffness_curve
         st = model.mesh.evaluate(U0, 0.0, backend="numpy")
         f0 = np.zeros(model.n_dof)
         f0[model.mesh.dofs] = st.gen_force

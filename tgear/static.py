@@ -55,7 +55,13 @@ class BearingState:
 
 @dataclass(frozen=True)
 class StaticResult:
-    """Static solution at one pinion speed (see the module docstring)."""
+    """Static solution at one pinion speed (see the module docstring).
+
+    The curves over the mesh period (``transmission_error``, ``mesh_force_curve``,
+    ``mesh_stiffness_curve``) are solved at their first read, on the backend of
+    the :func:`solve_static` call, from its state at θ1 = 0; a StaticError of
+    those positions is raised there. A pickled result carries them solved.
+    """
 
     speed_rpm: float
     displacement: np.ndarray          # U = X_R + X_0 (n_dof,)
@@ -75,6 +81,12 @@ class StaticResult:
     @cached_property
     def _curves(self) -> tuple:
         return self.solve_curves()
+
+    def __getstate__(self):
+        """Pickled with its curves solved (the closure that solves them stays here)."""
+        state = dict(self.__dict__, solve_curves=None)
+        state["_curves"] = self._curves
+        return state
 
     @property
     def transmission_error(self) -> np.ndarray:
