@@ -310,13 +310,15 @@ def setup_dynamics(model, speed_rpm, *, bearing_model="nonlinear", mesh_model="n
     if cutoff:
         rs = reduce_structure(model, M, K, F, nl, cutoff, U0)
         red = rs.reduction
-        # what K_conservative, C add to K, Ω1 G (films, mean mesh) acts on retained DOFs
+        # what K_conservative adds to K (films, mean mesh) and the linear films'
+        # damping act on retained DOFs
         K_cons = rs.K + red.matrix_on_retained(lin.K_conservative - K)
-        C_rest = red.matrix_on_retained(C - lin.G)
+        C_films = red.matrix_on_retained(lin.C_bearing if bearing_model == "linear"
+                                         else np.zeros_like(M))
         # ζ on every mode of the reduced model (its M and K_conservative): as close
         # to the full model's R and RMS as the projected full-model damping Tᵀ C T
         # (docs/dynamics.md), without the full model's eigen-solution
-        C = modal_damping_matrix(rs.M, K_cons, lin.zeta) + omega1 * rs.G + C_rest
+        C = modal_damping_matrix(rs.M, K_cons, lin.zeta) + omega1 * rs.G + C_films
         M, K, F = rs.M, rs.K, red.vector(F)
         nl = red.index(nl)
         unbalance = unbalance.remapped(lambda d: red.index([d])[0])

@@ -354,10 +354,10 @@ class GearMesh:
         Computed once per ``n_gauss`` (the mesh is immutable; ~1 ms, read by
         every static solution and dynamic set-up).
         """
-        cache = self.__dict__.setdefault("_mean_stiffness_cache", {})
-        if n_gauss not in cache:
-            cache[n_gauss] = self._mean_stiffness(n_gauss)
-        return cache[n_gauss]
+        key = ("mean_stiffness", int(n_gauss))
+        if key not in self._cache:
+            self._cache[key] = self._mean_stiffness(n_gauss)
+        return self._cache[key]
 
     def _mean_stiffness(self, n_gauss: int) -> float:
         p = self.base_pitch

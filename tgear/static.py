@@ -290,7 +290,7 @@ def static_state(model: Model, omega1: float, theta1: float, U0, F_ext, *, backe
                 raise StaticError(f"static Newton at θ1 = {theta1:.6f} rad, "
                                   f"{omega1 * 60 / (2 * np.pi):.1f} rpm: the teeth stay apart "
                                   "after turning the pinion into contact")
-        du = _damped_step(model, U, free, newton.solve(T_nl, -r[free]), length_scale)
+        du = _damped_step(model, U[None], free, newton.solve(T_nl, -r[free])[None])[0]
         U[free] += du
         if np.abs(du).max() < tol * length_scale * 1e3 and np.abs(r[free]).max() < 1e-9 * load_scale:
             r, T_nl, st, F, J = _assemble(model, U, theta1, omega1, F_ext, backend)
@@ -332,8 +332,7 @@ def static_states(model: Model, omega1: float, theta1, U0, F_ext, *, backend="nu
         if done.all():
             return U, st
         du = newton.solve(T_nl, -r[:, free])
-        for i in np.flatnonzero(~done & _shortened(model, U, free, du)):
-            du[i] = _damped_step(model, U[i], free, du[i], length_scale)
+        du = _damped_step(model, U, free, du)
         du[done] = 0.0
         U[:, free] += du
         done |= ((np.abs(du).max(axis=1) < tol * length_scale * 1e3)
@@ -347,38 +346,27 @@ def static_states(model: Model, omega1: float, theta1, U0, F_ext, *, backend="nu
                       f"{np.abs(du[i]).max():.3e} m")
 
 
-def _shortened(model, U, free, du) -> np.ndarray:
-    """(m,) bool: the states U (m, n_dof) whose increments du (m, n_free)
-    :func:`_damped_step` would shorten (it returns the others unchanged)."""
+def _damped_step(model, U, free, du):
+    """The Newton increments ``du`` (m, n_free) of the states U (m, n_dof), each
+    shortened so that no journal moves more than a fifth of its clearance in one
+    iteration and no journal leaves the clearance (one scale per state, the
+    bearings in turn, halved while a journal would reach 0.995 c)."""
     full = np.zeros((len(U), model.n_dof))
     full[:, free] = du
-    out = np.zeros(len(U), bool)
-    for site in model.bearings:
-        d, c = site.dofs[:2], site.bearing.clearance
-        new = U[:, d] + full[:, d]
-        out |= ((np.hypot(full[:, d[0]], full[:, d[1]]) > 0.2 * c)
-                | (np.hypot(new[:, 0], new[:, 1]) >= 0.995 * c))
-    return out
-
-
-def _damped_step(model, U, free, du, length_scale):
-    """The Newton increment ``du`` (free DOFs), shortened so that no journal moves
-    more than a fifth of its clearance in one iteration and no journal leaves
-    the clearance."""
-    full = np.zeros_like(U)
-    full[free] = du
-    scale = 1.0
+    scale = np.ones(len(U))
     for site in model.bearings:
         d = site.dofs[:2]
         c = site.bearing.clearance
-        step = np.hypot(*full[d])
-        if step > 0.2 * c:
-            scale = min(scale, 0.2 * c / step)
-        new = U[d] + scale * full[d]
-        while np.hypot(*new) >= 0.995 * c and scale > 1e-6:
-            scale *= 0.5
-            new = U[d] + scale * full[d]
-    return scale * du
+        step = np.hypot(full[:, d[0]], full[:, d[1]])
+        scale = np.where(step > 0.2 * c, np.minimum(scale, 0.2 * c / np.maximum(step, 1e-300)),
+                         scale)
+        while True:
+            new = U[:, d] + scale[:, None] * full[:, d]
+            out = (np.hypot(new[:, 0], new[:, 1]) >= 0.995 * c) & (scale > 1e-6)
+            if not out.any():
+                break
+            scale[out] *= 0.5
+    return scale[:, None] * du
 
 
 # ------------------------------------------------------------- rigid bodies
@@ -442,7 +430,6 @@ def _rigid_body_position(model: Model, omega1, F_ext, f_mesh, backend):
     c = {sh: min(model.bearings[i].bearing.clearance for i in sites[sh]) for sh in shafts}
     r = {sh: np.zeros(4) for sh in shafts}
     pending, res = list(shafts), {}
-    X = np.zeros(model.n_dof)
     for _ in range(100):
         U = sum(R[sh] @ r[sh] for sh in shafts)
         F, J = bearing_terms(model, U, None, omega1, backend=backend)
@@ -454,7 +441,7 @@ def _rigid_body_position(model: Model, omega1, F_ext, f_mesh, backend):
             step = np.abs(R[sh] @ dr).max()
             if step > 0.1 * c[sh]:
                 dr *= 0.1 * c[sh] / step
-            r[sh] = _keep_inside(model, sh, X, R[sh], r[sh], dr)
+            r[sh] = _keep_inside(model, sh, R[sh], r[sh], dr)
             if (np.abs(R[sh] @ dr).max() < 1e-13 * c[sh] * 1e3
                     and np.abs(g).max() < 1e-9 * max(np.abs(rhs[sh]).max(), 1)):
                 pending.remove(sh)
@@ -467,10 +454,12 @@ def _rigid_body_position(model: Model, omega1, F_ext, f_mesh, backend):
                                                  for sh in shafts}
 
 
-def _keep_inside(model, shaft, X, R, r, dr):
+def _keep_inside(model, shaft, R, r, dr):
+    """r + s dr with the largest s = 2⁻ᵏ (down to 1e-8) that keeps the shaft's
+    journals inside 0.995 of their clearances; r if none does."""
     s = 1.0
     while s > 1e-8:
-        U = X + R @ (r + s * dr)
+        U = R @ (r + s * dr)
         ok = all(np.hypot(*U[b.dofs[:2]]) < 0.995 * b.bearing.clearance
                  for b in model.bearings if b.shaft == shaft)
         if ok:
