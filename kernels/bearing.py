@@ -136,7 +136,9 @@ def _aligned_serial(params: ti.types.ndarray(dtype=ti.f64, ndim=2),
                     states: ti.types.ndarray(dtype=ti.f64, ndim=3),
                     out: ti.types.ndarray(dtype=ti.f64, ndim=3)):
     ti.loop_config(serialize=True)
-    for b, i in ti.ndrange(states.shape[0], states.shape[1]):
+    for t_ in range(states.shape[0] * states.shape[1]):   # the (b, i) pairs, row-major
+        b = t_ // states.shape[1]
+        i = t_ % states.shape[1]
         r = _aligned_state(params[b, 0], params[b, 1], params[b, 2], params[b, 3],
                            states[b, i, 0], states[b, i, 1], states[b, i, 2],
                            states[b, i, 3], states[b, i, 4])
@@ -148,7 +150,9 @@ def _aligned_serial(params: ti.types.ndarray(dtype=ti.f64, ndim=2),
 def _aligned_parallel(params: ti.types.ndarray(dtype=ti.f64, ndim=2),
                       states: ti.types.ndarray(dtype=ti.f64, ndim=3),
                       out: ti.types.ndarray(dtype=ti.f64, ndim=3)):
-    for b, i in ti.ndrange(states.shape[0], states.shape[1]):
+    for t_ in range(states.shape[0] * states.shape[1]):   # the (b, i) pairs, row-major
+        b = t_ // states.shape[1]
+        i = t_ % states.shape[1]
         r = _aligned_state(params[b, 0], params[b, 1], params[b, 2], params[b, 3],
                            states[b, i, 0], states[b, i, 1], states[b, i, 2],
                            states[b, i, 3], states[b, i, 4])
@@ -206,7 +210,9 @@ def force_many(params, states, out=None):
 @ti.kernel
 def _packed_serial(work: ti.types.ndarray(dtype=ti.f64, ndim=3)):
     ti.loop_config(serialize=True)
-    for b, i in ti.ndrange(work.shape[0], work.shape[1]):
+    for t_ in range(work.shape[0] * work.shape[1]):   # the (b, i) pairs, row-major
+        b = t_ // work.shape[1]
+        i = t_ % work.shape[1]
         r = _aligned_state(work[b, i, 5], work[b, i, 6], work[b, i, 7], work[b, i, 8],
                            work[b, i, 0], work[b, i, 1], work[b, i, 2], work[b, i, 3],
                            work[b, i, 4])
@@ -216,7 +222,9 @@ def _packed_serial(work: ti.types.ndarray(dtype=ti.f64, ndim=3)):
 
 @ti.kernel
 def _packed_parallel(work: ti.types.ndarray(dtype=ti.f64, ndim=3)):
-    for b, i in ti.ndrange(work.shape[0], work.shape[1]):
+    for t_ in range(work.shape[0] * work.shape[1]):   # the (b, i) pairs, row-major
+        b = t_ // work.shape[1]
+        i = t_ % work.shape[1]
         r = _aligned_state(work[b, i, 5], work[b, i, 6], work[b, i, 7], work[b, i, 8],
                            work[b, i, 0], work[b, i, 1], work[b, i, 2], work[b, i, 3],
                            work[b, i, 4])
@@ -399,7 +407,9 @@ def _tilted_serial(params: ti.types.ndarray(dtype=ti.f64, ndim=2),
                    out: ti.types.ndarray(dtype=ti.f64, ndim=3),
                    rules: ti.types.ndarray(dtype=ti.f64, ndim=1), nt: ti.i32, nz: ti.i32):
     ti.loop_config(serialize=True)
-    for b, i in ti.ndrange(states.shape[0], states.shape[1]):
+    for t_ in range(states.shape[0] * states.shape[1]):   # the (b, i) pairs, row-major
+        b = t_ // states.shape[1]
+        i = t_ % states.shape[1]
         _tilted_row(params, states, out, rules, nt, nz, b, i)
 
 
@@ -409,7 +419,9 @@ def _tilted_parallel(params: ti.types.ndarray(dtype=ti.f64, ndim=2),
                      out: ti.types.ndarray(dtype=ti.f64, ndim=3),
                      rules: ti.types.ndarray(dtype=ti.f64, ndim=1), nt: ti.i32, nz: ti.i32):
     ti.loop_config(block_dim=1)
-    for b, i in ti.ndrange(states.shape[0], states.shape[1]):
+    for t_ in range(states.shape[0] * states.shape[1]):   # the (b, i) pairs, row-major
+        b = t_ // states.shape[1]
+        i = t_ % states.shape[1]
         _tilted_row(params, states, out, rules, nt, nz, b, i)
 
 

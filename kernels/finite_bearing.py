@@ -180,7 +180,9 @@ def _solve(params: ti.types.ndarray(dtype=ti.f64, ndim=2),
            nt: ti.i32, nz: ti.i32, tol: ti.f64, max_sweeps: ti.i32, om_sor: ti.f64,
            gumbel: ti.i32, feed: ti.i32, grooved: ti.i32):
     ti.loop_config(block_dim=1)
-    for b, s in ti.ndrange(states.shape[0], states.shape[1]):
+    for t_ in range(states.shape[0] * states.shape[1]):   # the (b, s) pairs, row-major
+        b = t_ // states.shape[1]
+        s = t_ % states.shape[1]
         q = b * states.shape[1] + s
         v0 = _start(params, states, out, b, s)
         R, L, C, mu, om = v0[0], v0[1], v0[2], v0[3], v0[4]
@@ -476,7 +478,9 @@ def _solve_jfo(params: ti.types.ndarray(dtype=ti.f64, ndim=2),
                nt: ti.i32, nz: ti.i32, tol: ti.f64, max_sweeps: ti.i32, om_sor: ti.f64,
                fd_step: ti.f64):
     ti.loop_config(block_dim=1)
-    for b, s in ti.ndrange(states.shape[0], states.shape[1]):
+    for t_ in range(states.shape[0] * states.shape[1]):   # the (b, s) pairs, row-major
+        b = t_ // states.shape[1]
+        s = t_ % states.shape[1]
         q = b * states.shape[1] + s
         N = nt * nz
         v0 = _start(params, states, out, b, s)
@@ -756,7 +760,7 @@ def _db_state(tab: ti.template(), off, R, L, C, mu, x, y, vx, vy, om):
         ha = 2.0 * _PI / na
         ua = alpha / ha
         ia = ti.cast(ti.floor(ua), ti.i32)
-        ia = ti.min(ti.max(ia, 0), na - 1)
+        ia = ti.cast(ti.min(ti.max(ia, 0), na - 1), ti.i32)
         ta = ua - ia
         ia1 = (ia + 1) % na
         be = _hermite(te, he)
@@ -813,7 +817,9 @@ def _db_state(tab: ti.template(), off, R, L, C, mu, x, y, vx, vy, om):
 def _db_serial(work: ti.types.ndarray(dtype=ti.f64, ndim=3),
                tab: ti.types.ndarray(dtype=ti.f64, ndim=1)):
     ti.loop_config(serialize=True)
-    for b, i in ti.ndrange(work.shape[0], work.shape[1]):
+    for t_ in range(work.shape[0] * work.shape[1]):   # the (b, i) pairs, row-major
+        b = t_ // work.shape[1]
+        i = t_ % work.shape[1]
         off = ti.cast(work[b, i, 9], ti.i32)
         r = _db_state(tab, off, work[b, i, 5], work[b, i, 6], work[b, i, 7], work[b, i, 8],
                       work[b, i, 0], work[b, i, 1], work[b, i, 2], work[b, i, 3], work[b, i, 4])
@@ -824,7 +830,9 @@ def _db_serial(work: ti.types.ndarray(dtype=ti.f64, ndim=3),
 @ti.kernel
 def _db_parallel(work: ti.types.ndarray(dtype=ti.f64, ndim=3),
                  tab: ti.types.ndarray(dtype=ti.f64, ndim=1)):
-    for b, i in ti.ndrange(work.shape[0], work.shape[1]):
+    for t_ in range(work.shape[0] * work.shape[1]):   # the (b, i) pairs, row-major
+        b = t_ // work.shape[1]
+        i = t_ % work.shape[1]
         off = ti.cast(work[b, i, 9], ti.i32)
         r = _db_state(tab, off, work[b, i, 5], work[b, i, 6], work[b, i, 7], work[b, i, 8],
                       work[b, i, 0], work[b, i, 1], work[b, i, 2], work[b, i, 3], work[b, i, 4])

@@ -211,13 +211,17 @@ def _build():
             for b in range(m):
                 mesh_inputs(wm, io, m, b, nm)
             ti.loop_config(serialize=serial)
-            for b, c in ti.ndrange(m, n_c):
+            for t_ in range(m * n_c):   # the (b, c) pairs, row-major
+                b = t_ // n_c
+                c = t_ % n_c
                 chunk_points(wm, m, b, c, 0)
             ti.loop_config(serialize=serial)
             for b in range(m):
                 assemble(wm, m, b, 0)
         ti.loop_config(serialize=serial)
-        for b, k in ti.ndrange(m, nbear):
+        for t_ in range(m * nbear):   # the (b, k) pairs, row-major
+            b = t_ // nbear
+            k = t_ % nbear
             journal(io, bp, b, k, nm, nbear)
         ti.loop_config(serialize=True)
         for b in range(m):

@@ -229,7 +229,7 @@ def _build():
                                                max_iter, n, s, r, rm, nm, nb, P, tol, scale,
                                                c_Z, phase, has_mesh)
                                         if phase == 1 and journals_bad(io, b, io_J, nb):
-                                            ctrl[b, 1] = 1
+                                            ctrl[b, 1] = ti.i32(1)
                                     if go == 1 and phase == 0:
                                         # ---- back-substitution and the Newmark update
                                         c0 = coef[b, k, 1]
@@ -409,7 +409,7 @@ def _build():
                     err = 1e300
                 if bad_res != 0:
                     err = 1e300
-                ctrl[b, 2] += 1
+                ctrl[b, 2] += ti.i32(1)
                 it += 1
                 if err < bound:
                     ok = 1
@@ -458,7 +458,7 @@ def _build():
                 if lu_factor(scr, b, o_LU, o_pv, r) == 0:
                     # as the Python lock-step, whose NaN inverse makes the next
                     # iterate non-finite: one evaluation more, broken with journals
-                    ctrl[b, 2] += 1
+                    ctrl[b, 2] += ti.i32(1)
                     if nb > 0:
                         broken = 1
                     break
@@ -487,7 +487,7 @@ def _build():
                     scr[b, o_st + i] = scr[b, o_ts + i]
         if restart == 0:
             if ok == 0:
-                ctrl[b, 1] = 2
+                ctrl[b, 1] = ti.i32(2)
             else:
                 # the linearisation the next step of this length starts from
                 if factorised == 1 or ctrl[b, 4 + k] != 0:
@@ -505,7 +505,7 @@ def _build():
                     for jn in range(nb):
                         for c in ti.static(range(4)):
                             Lj[b, k, jn, c] = scr[b, o_ljv + 4 * jn + c]
-                    ctrl[b, 4 + k] = 1
+                    ctrl[b, 4 + k] = ti.i32(1)
             ctrl[b, 3] = k
 
     @ti.func

@@ -24,6 +24,13 @@ How it is fast (DESIGN.md §7)
 * Ndarrays, not fields: fields index ~4× faster, but a kernel bound to per-mesh
   fields is recompiled for every mesh (template arguments), and at the model's
   size (a few hundred points) the call is launch-bound (~45 µs) anyway.
+* Loops shaped for the first launch. Taichi 1.7 caches a kernel's LLVM IR, and
+  every process runs LLVM's optimisation and code generation on it again at the
+  kernel's first launch, which grows with the number of nested loops (not with
+  their trip counts): the assembly below uses flat loops (the K_M triangle, W and
+  the line sums). With these and ``default_ip=ti.i64`` (kernels/runtime.py) the
+  first launch with a warm cache went from ~6 s to ~0.5 s (docs/benchmarks.md,
+  session 10).
 * Two top-level loops: (b, chunk) computes every point of a chunk of slices
   and the chunk's partial moments; then per b the partials are reduced per
   group and scattered into Σ f V and K_M. Small problems run both loops
@@ -260,15 +267,15 @@ def _build(ti):
         n_k = ti.cast(w[H["n_k"]], i32)
         n_p = n_k * n_s
         o = ti.Vector.zero(i32, 9)
-        o[0] = 1 + n_m
-        o[1] = o[0] + need_K * n_m * n_m
-        o[2] = o[1] + n_p
-        o[3] = o[2] + n_p
-        o[4] = o[3] + n_p
-        o[5] = o[4] + PART * ti.cast(w[H["n_c"]], i32)
-        o[6] = o[5] + SCRATCH
-        o[7] = o[6] + 3 * n_s
-        o[8] = o[7] + n_k + 2
+        o[0] = ti.cast(1 + n_m, i32)
+        o[1] = ti.cast(o[0] + need_K * n_m * n_m, i32)
+        o[2] = ti.cast(o[1] + n_p, i32)
+        o[3] = ti.cast(o[2] + n_p, i32)
+        o[4] = ti.cast(o[3] + n_p, i32)
+        o[5] = ti.cast(o[4] + PART * ti.cast(w[H["n_c"]], i32), i32)
+        o[6] = ti.cast(o[5] + SCRATCH, i32)
+        o[7] = ti.cast(o[6] + 3 * n_s, i32)
+        o[8] = ti.cast(o[7] + n_k + 2, i32)
         return o
 
     @ti.func
@@ -400,36 +407,45 @@ def _build(ti):
                 col = ob + 1 + ti.cast(w[base + 192 + i], i32)
                 w[col] = w[col] + v
             if need_K:
-                for p in ti.static(range(8)):       # W = H C, H the moment matrix
-                    for i in range(24):
+                # W = H C (H the moment matrix): one loop over the DOFs, the 8 rows
+                # unrolled (8 loops cost ~0.4 s more at the first launch)
+                for i in range(24):
+                    for p in ti.static(range(8)):
                         v = 0.0
                         for qq in ti.static(range(8)):
                             v += mom[ti.static(_moment_index(p, qq))] * w[base + 24 * qq + i]
                         w[o_w + 24 * p + i] = v
-                for i in range(24):                  # K_group = Cᵀ W (symmetric)
+                # K_group = Cᵀ W (symmetric): the pairs m ≥ i of one flat loop, in the
+                # order of the loop in a loop it replaces (~0.5 s less at the first launch)
+                for t_ in range(576):
+                    i = t_ // 24
+                    m = t_ % 24
+                    if m < i:
+                        continue
                     ci = ti.cast(w[base + 192 + i], i32)
-                    for m in range(i, 24):
-                        v = 0.0
-                        for p in ti.static(range(8)):
-                            v += w[base + 24 * p + i] * w[o_w + 24 * p + m]
-                        cm = ti.cast(w[base + 192 + m], i32)
-                        idx = o_K + n_m * ci + cm
+                    v = 0.0
+                    for p in ti.static(range(8)):
+                        v += w[base + 24 * p + i] * w[o_w + 24 * p + m]
+                    cm = ti.cast(w[base + 192 + m], i32)
+                    idx = o_K + n_m * ci + cm
+                    w[idx] = w[idx] + v
+                    if m != i:
+                        idx = o_K + n_m * cm + ci
                         w[idx] = w[idx] + v
-                        if m != i:
-                            idx = o_K + n_m * cm + ci
-                            w[idx] = w[idx] + v
         w[ob] = total
         n_zone, n_active = 0.0, 0.0
         for kk in range(n_k):
-            line = 0.0
-            for j in range(n_s):
-                p = kk * n_s + j
-                line += w[o_d + n_p + p]
-                if w[o_d + 2 * n_p + p] > 0.0:
-                    n_zone += 1.0
-                    if w[o_d + p] > 0.0:
-                        n_active += 1.0
-            w[o_L + kk] = line
+            w[o_L + kk] = 0.0
+        # one flat loop over the points p = kk n_s + j, each line summed in the order
+        # of j (a loop per line cost ~1 s more of LLVM at the first launch of this
+        # kernel and ~0.8 s at the forces kernel's: module docstring)
+        for p in range(n_p):
+            kk = p // n_s
+            w[o_L + kk] = w[o_L + kk] + w[o_d + n_p + p]
+            if w[o_d + 2 * n_p + p] > 0.0:
+                n_zone += 1.0
+                if w[o_d + p] > 0.0:
+                    n_active += 1.0
         w[o_L + n_k] = n_zone
         w[o_L + n_k + 1] = n_active
 
@@ -437,7 +453,9 @@ def _build(ti):
     def contact(w: nd1, nb: i32, need_K: i32, serial: ti.template()):
         n_c = ti.cast(w[H["n_c"]], i32)
         ti.loop_config(serialize=serial)
-        for b, c in ti.ndrange(nb, n_c):
+        for t_ in range(nb * n_c):   # the (b, c) pairs, row-major
+            b = t_ // n_c
+            c = t_ % n_c
             chunk_points(w, nb, b, c, need_K)
         ti.loop_config(serialize=serial)
         for b in range(nb):

@@ -8,7 +8,22 @@ this project's machines (DESIGN.md §7):
   :func:`ensure_taichi` calls ``ti.sync()`` right after the init;
 * forking a process after ``ti.init`` hangs: a forked child that tries to use the
   kernels gets a :class:`TaichiRuntimeError` telling it to use the spawn start
-  method instead.
+  method instead;
+* 64-bit default integers (``default_ip=ti.i64``) make the kernels' first launch
+  in a process 2–3× shorter. Taichi 1.7's offline cache keeps each kernel's LLVM
+  IR, and every process runs LLVM's optimisation and code generation on it again
+  at the first launch; with 32-bit integers most of that time went to LLVM's
+  ScalarEvolution proving that the kernels' i32 index arithmetic does not
+  overflow (perf: ~36 % of the start-up's samples in SCEV and ConstantRange).
+  With integer literals of 64 bits the index sums are formed in i64 and there is
+  nothing to prove. Measured with a warm cache: the mesh kernel's first launch
+  5.8–6.3 s → 2.0–2.4 s, the time from a fresh process to the first time steps
+  11–14 s → 7–8 s; results bit-identical (flatter loops in the mesh kernel then
+  took it to 4.6–5.3 s: :mod:`tgear.kernels.mesh`). Range-for loops stay i32 in Taichi,
+  which warns at every literal bound ("Casting range_for boundary values from
+  i64 to i32"): :func:`ensure_taichi` filters exactly that warning, the only one
+  this choice causes (tgear's bounds are far below 2³¹). Kernels of the user's
+  own, compiled after tgear initialised Taichi, get i64 literals too.
 """
 
 from __future__ import annotations
@@ -17,6 +32,7 @@ import contextlib
 import io
 import os
 import threading
+import warnings
 
 __all__ = ["ensure_taichi", "TaichiRuntimeError", "is_initialised", "debug_enabled",
            "check_finite", "KernelOutputError", "prepared_launch", "plain_launches",
@@ -24,6 +40,10 @@ __all__ = ["ensure_taichi", "TaichiRuntimeError", "is_initialised", "debug_enabl
 
 _lock = threading.Lock()
 _init_pid: int | None = None
+
+#: Taichi's warning at a range-for bound of 64 bits, which every literal bound is
+#: under ``default_ip=ti.i64`` (module docstring); the bound is cast to i32
+RANGE_FOR_I64_WARNING = "Casting range_for boundary values from i64 to i32"
 
 
 class TaichiRuntimeError(RuntimeError):
@@ -113,12 +133,13 @@ def ensure_taichi(num_threads: int | None = None):
                     "call or make it use f64."
                 )
         else:
-            kwargs = dict(arch=ti.cpu, default_fp=ti.f64, default_ip=ti.i32,
+            kwargs = dict(arch=ti.cpu, default_fp=ti.f64, default_ip=ti.i64,
                           log_level=ti.WARN, offline_cache=True, debug=debug_enabled())
             if num_threads is not None:
                 kwargs["cpu_max_num_threads"] = int(num_threads)
             with contextlib.redirect_stdout(io.StringIO()):
                 ti.init(**kwargs)
+            warnings.filterwarnings("ignore", RANGE_FOR_I64_WARNING, Warning)
         ti.sync()
         _init_pid = pid
         return ti

@@ -1,5 +1,6 @@
 """The Taichi runtime wrapper: f64 check, fork guard (run in fresh interpreters)."""
 
+import os
 import subprocess
 import sys
 import textwrap
@@ -116,3 +117,46 @@ def test_prepared_launch_falls_back_to_the_ordinary_call(monkeypatch):
     bad = bb.launch()
     assert bad[0, 0] and not bad[1:].any()
     assert bb.work[0, 0, 19] == 2.0 and np.all(bb.work[0, 0, 9:19] == 0.0)
+
+
+def test_kernels_compile_with_i64_literals_and_no_taichi_warning(tmp_path):
+    """``default_ip=ti.i64`` (kernels/runtime.py: the first launches 2–3× shorter):
+    a fresh process with an empty offline cache compiles the start-up path's
+    kernels (mesh, bearings, forces) and a literal-bound loop of its own
+    without a Taichi warning — neither "may lose precision" from the C++ type
+    check (an i64 value stored in an i32) nor the range-for cast warning, which
+    ensure_taichi filters — and the forces match their NumPy twin."""
+    env = dict(os.environ, TI_OFFLINE_CACHE_FILE_PATH=str(tmp_path / "ticache"))
+    script = tmp_path / "compile.py"   # a file: Taichi reads a kernel's source
+    script.write_text(textwrap.dedent("""
+        import numpy as np
+        from tgear.kernels.runtime import ensure_taichi
+        ti = ensure_taichi()
+        print("IP", ti.lang.impl.current_cfg().default_ip == ti.i64)
+
+        @ti.kernel
+        def count(a: ti.types.ndarray(dtype=ti.i32, ndim=1)):
+            for i in range(4):
+                a[i] = ti.i32(i)
+
+        a = np.zeros(4, dtype=np.int32)
+        count(a)
+        print("LOOP", a.tolist())
+        import tgear
+        from tgear.dynamics import setup_dynamics, run_dynamics
+        model = tgear.build_model(tgear.load_config("paper_spur"))
+        s = setup_dynamics(model, 3000.0)
+        run_dynamics(s, record_revolutions=0.02, max_transient_revolutions=0.0)
+        twin = setup_dynamics(model, 3000.0, backend="numpy")
+        print("STATIC", float(np.max(np.abs(s.static.displacement - twin.static.displacement))
+                              / np.max(np.abs(twin.static.displacement))))
+    """))
+    r = subprocess.run([sys.executable, "-W", "default", str(script)], capture_output=True,
+                       text=True, timeout=600, env=env)
+    out = r.stdout + r.stderr
+    assert r.returncode == 0, out[-3000:]
+    assert "IP True" in r.stdout and "LOOP [0, 1, 2, 3]" in r.stdout, out[-3000:]
+    assert "may lose precision" not in out, out[-3000:]
+    assert "Casting range_for" not in out, out[-3000:]
+    rel = float(r.stdout.split("STATIC")[1].split()[0])
+    assert rel < 1e-9, rel
