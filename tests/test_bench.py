@@ -106,6 +106,9 @@ def test_step_sweep_profile(bench):
         assert positive(run["ready_s"])
         assert run["ready_s"] == pytest.approx(run["interpreter_s"] + run["import_s"]
                                                + run["model_static_kernels_s"], abs=1e-6)
+        assert positive(run["first_step_s"])
+        assert run["to_first_step_s"] == pytest.approx(run["ready_s"] + run["first_step_s"],
+                                                       abs=1e-6)
 
 
 def test_targets_and_table(bench):

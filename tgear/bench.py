@@ -21,9 +21,10 @@ Sections (``only``):
   (revolution-periodic): steps before the record, wall time, ΔR, ΔRMS;
 * ``profile`` — where a spur nonlinear Taichi step goes: the cProfile top entries
   and time per layer, and a budget of the step's parts timed one by one;
-* ``startup`` — a fresh process from the interpreter start to "ready to step"
-  (import, model, static solution, Taichi kernels from the offline cache), as
-  ``tgear run`` does it: the first (possibly cold) and the warm runs.
+* ``startup`` — a fresh process from the interpreter start to the end of the first
+  time step (import, model, static solution, Taichi kernels from the offline
+  cache, the step with the forces kernel's first launch), as ``tgear run`` does it:
+  the first (possibly cold) and the warm runs.
 
 Timings are medians over repeats after a warm-up; first calls (Taichi compilation
 or its offline cache, the first run of a set-up) are reported apart. µs per step
@@ -269,9 +270,14 @@ from tgear.dynamics import setup_dynamics
 model = tgear.build_model(tgear.load_config("paper_spur"))
 setup = setup_dynamics(model, 3000.0, bearing_model="nonlinear")
 t_ready = time.time()
+from tgear.dynamics import run_dynamics
+run_dynamics(setup, record_revolutions=1.0 / (model.gear_pair.z1 * setup.steps_per_mesh),
+             max_transient_revolutions=0)
+t_step = time.time()
 print("RESULT", json.dumps({"interpreter_s": t_py - t0, "import_s": t_import - t_py,
                             "model_static_kernels_s": t_ready - t_import,
-                            "ready_s": t_ready - t0}))
+                            "ready_s": t_ready - t0, "first_step_s": t_step - t_ready,
+                            "to_first_step_s": t_step - t0}))
 """
 
 
@@ -279,7 +285,9 @@ def bench_startup(repeats: int = 3) -> dict:
     """Seconds from launching a fresh Python process to the first time step of the
     paper spur model (``tgear run``'s path), each run in its own process: the
     first run (cold when the Taichi offline cache is empty) and the median of the
-    warm ones."""
+    warm ones. ``ready_s``: to the end of the set-up (import, model, static
+    solution and its kernels); ``to_first_step_s``: to the end of the first time
+    step, which adds the forces kernel's first launch (``first_step_s``)."""
     import subprocess
     env = dict(os.environ, TI_SKIP_VERSION_CHECK="ON")
     runs = []
@@ -606,8 +614,8 @@ def evaluate_targets(result: dict) -> list:
                 v["us_per_speed_step"], v["us_per_speed_step"] <= 40.0)
     st = result.get("startup")
     if st:
-        ready = st["warm_median"]["ready_s"]
-        add("start-up to the first time step, warm Taichi cache: s", "≤ 3 s", ready, ready <= 3.0)
+        first = st["warm_median"]["to_first_step_s"]
+        add("start-up to the first time step, warm Taichi cache: s", "≤ 3 s", first, first <= 3.0)
     return out
 
 
@@ -831,10 +839,10 @@ def format_report(result: dict) -> str:
     if "startup" in result:
         st = result["startup"]
         w, f = st["warm_median"], st["first_run"]
-        lines += [f"Start-up (fresh process to the first time step, paper spur): warm "
-                  f"{w['ready_s']:.2f} s (interpreter {w['interpreter_s']:.2f}, import "
-                  f"{w['import_s']:.2f}, model + static + kernels {w['model_static_kernels_s']:.2f}); "
-                  f"first run {f['ready_s']:.2f} s", ""]
+        lines += [f"Start-up (fresh process to the end of the first time step, paper spur): warm "
+                  f"{w['to_first_step_s']:.2f} s (interpreter {w['interpreter_s']:.2f}, import "
+                  f"{w['import_s']:.2f}, model + static + kernels {w['model_static_kernels_s']:.2f}, "
+                  f"first step {w['first_step_s']:.2f}); first run {f['to_first_step_s']:.2f} s", ""]
     if "profile" in result:
         p = result["profile"]
         lines += [f"Profile: {p['config']} {p['bearing_model']} {p['backend']}, {p['steps']} steps, "
