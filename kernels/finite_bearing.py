@@ -412,7 +412,7 @@ def _jfo_iterate(Wk: ti.template(), pb, vb, fb, coef: ti.template(), q, nt, nz, 
         for kk in range(nt):
             k = kk
             if dirn < 0:
-                k = nt - 1 - kk
+                k = ti.cast(nt - 1 - kk, ti.i32)
             if coef[q, k * 5 + 3] != 0.0:
                 kE = (k + 1) % nt
                 kW = (k + nt - 1) % nt

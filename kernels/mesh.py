@@ -438,7 +438,7 @@ def _build(ti):
             w[o_L + kk] = 0.0
         # one flat loop over the points p = kk n_s + j, each line summed in the order
         # of j (a loop per line cost ~1 s more of LLVM at the first launch of this
-        # kernel and ~0.8 s at the forces kernel's: module docstring)
+        # kernel and ~0.8 s at the forces kernel's: docs/benchmarks.md, session 10)
         for p in range(n_p):
             kk = p // n_s
             w[o_L + kk] = w[o_L + kk] + w[o_d + n_p + p]

@@ -18,7 +18,7 @@ this project's machines (DESIGN.md §7):
   With integer literals of 64 bits the index sums are formed in i64 and there is
   nothing to prove. Measured with a warm cache: the mesh kernel's first launch
   5.8–6.3 s → 2.0–2.4 s, the time from a fresh process to the first time steps
-  11–14 s → 7–8 s; results bit-identical (flatter loops in the mesh kernel then
+  11.1–14.3 s → 7.1–8.4 s; results bit-identical (flatter loops in the mesh kernel then
   took it to 4.6–5.3 s: :mod:`tgear.kernels.mesh`). Range-for loops stay i32 in Taichi,
   which warns at every literal bound ("Casting range_for boundary values from
   i64 to i32"): :func:`ensure_taichi` filters exactly that warning, the only one

@@ -6,6 +6,7 @@ import sys
 import textwrap
 
 import numpy as np
+import pytest
 
 
 def run(code):
@@ -119,10 +120,12 @@ def test_prepared_launch_falls_back_to_the_ordinary_call(monkeypatch):
     assert bb.work[0, 0, 19] == 2.0 and np.all(bb.work[0, 0, 9:19] == 0.0)
 
 
+@pytest.mark.slow
 def test_kernels_compile_with_i64_literals_and_no_taichi_warning(tmp_path):
     """``default_ip=ti.i64`` (kernels/runtime.py: the first launches 2–3× shorter):
     a fresh process with an empty offline cache compiles the start-up path's
-    kernels (mesh, bearings, forces) and a literal-bound loop of its own
+    kernels (mesh, bearings, forces), the compiled batch's kernel and a
+    literal-bound loop of its own
     without a Taichi warning — neither "may lose precision" from the C++ type
     check (an i64 value stored in an i32) nor the range-for cast warning, which
     ensure_taichi filters — and the forces match their NumPy twin."""
@@ -147,6 +150,8 @@ def test_kernels_compile_with_i64_literals_and_no_taichi_warning(tmp_path):
         model = tgear.build_model(tgear.load_config("paper_spur"))
         s = setup_dynamics(model, 3000.0)
         run_dynamics(s, record_revolutions=0.02, max_transient_revolutions=0.0)
+        from tgear.batch import run_batch        # the compiled batch's kernel
+        run_batch([s], max_transient_revolutions=0.01, record_revolutions=0.01)
         twin = setup_dynamics(model, 3000.0, backend="numpy")
         print("STATIC", float(np.max(np.abs(s.static.displacement - twin.static.displacement))
                               / np.max(np.abs(twin.static.displacement))))

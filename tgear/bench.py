@@ -287,7 +287,8 @@ def bench_startup(repeats: int = 3) -> dict:
     first run (cold when the Taichi offline cache is empty) and the median of the
     warm ones. ``ready_s``: to the end of the set-up (import, model, static
     solution and its kernels); ``to_first_step_s``: to the end of the first time
-    step, which adds the forces kernel's first launch (``first_step_s``)."""
+    step (``first_step_s``: the step's set-up, the forces kernel's first launch and
+    the step)."""
     import subprocess
     env = dict(os.environ, TI_SKIP_VERSION_CHECK="ON")
     runs = []
