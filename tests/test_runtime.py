@@ -125,10 +125,10 @@ def test_kernels_compile_with_i64_literals_and_no_taichi_warning(tmp_path):
     """``default_ip=ti.i64`` (kernels/runtime.py: the first launches 2–3× shorter):
     a fresh process with an empty offline cache compiles the start-up path's
     kernels (mesh, bearings, forces), the compiled batch's kernel and a
-    literal-bound loop of its own
-    without a Taichi warning — neither "may lose precision" from the C++ type
-    check (an i64 value stored in an i32) nor the range-for cast warning, which
-    ensure_taichi filters — and the forces match their NumPy twin."""
+    literal-bound loop of its own without a Taichi warning — neither "may lose
+    precision" from the C++ type check (an i64 value stored in an i32) nor the
+    range-for cast warning, which ensure_taichi filters — and its static solution
+    matches the NumPy twins' (1e-9)."""
     env = dict(os.environ, TI_OFFLINE_CACHE_FILE_PATH=str(tmp_path / "ticache"))
     script = tmp_path / "compile.py"   # a file: Taichi reads a kernel's source
     script.write_text(textwrap.dedent("""

@@ -188,17 +188,20 @@ class Model:
         return np.column_stack([np.full(sh.n_nodes, sh.axis[0]), np.full(sh.n_nodes, sh.axis[1]),
                                 sh.z])
 
-    def _shaft(self, shaft: str) -> Shaft:
+    def _shaft_key(self, shaft: str) -> str:
+        """The key in ``shafts`` of 'pinion'/'pinion_shaft', 'gear'/'gear_shaft'."""
         key = shaft if shaft.endswith("_shaft") else shaft + "_shaft"
         if key not in self.shafts:
             raise ValueError(f"shaft {shaft!r}: allowed 'pinion_shaft', 'gear_shaft'")
-        return self.shafts[key]
+        return key
+
+    def _shaft(self, shaft: str) -> Shaft:
+        return self.shafts[self._shaft_key(shaft)]
 
     def body_mass(self, shaft: str) -> float:
         """Mass of the gear body of a shaft: the lumped body plus the shaft
         segments across its face (kg) — the mass that carries the imbalance."""
-        self._shaft(shaft)    # the name checked
-        return self._body_masses[shaft if shaft.endswith("_shaft") else shaft + "_shaft"]
+        return self._body_masses[self._shaft_key(shaft)]
 
     @cached_property
     def _body_masses(self) -> dict:
