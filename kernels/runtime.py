@@ -24,13 +24,22 @@ this project's machines (DESIGN.md §7):
   i64 to i32"): :func:`ensure_taichi` filters exactly that warning, the only one
   this choice causes (tgear's bounds are far below 2³¹). Kernels of the user's
   own, compiled after tgear initialised Taichi, get i64 literals too.
+* Taichi 1.7 turns every kernel's Python source into its IR again in every
+  process (the offline cache is keyed on that IR), and for each of the ~27 000
+  AST nodes of tgear's kernels it formats a source excerpt for error messages
+  with :class:`textwrap.TextWrapper`: 0.5–0.6 s of a 3.4 s start-up, for 2 200
+  distinct lines. :func:`ensure_taichi` gives Taichi's AST module a wrapper that
+  remembers each line's wrapping (:class:`_RememberingTextWrapper`); the messages
+  are unchanged.
 """
 
 from __future__ import annotations
 
 import contextlib
+import functools
 import io
 import os
+import textwrap
 import threading
 import warnings
 
@@ -91,6 +100,39 @@ def _import_taichi():
     return ti
 
 
+@functools.lru_cache(maxsize=1 << 16)
+def _wrapped_lines(text: str, width: int) -> tuple:
+    """``textwrap.TextWrapper(width=width).wrap(text)``, remembered."""
+    return tuple(textwrap.TextWrapper(width=width).wrap(text))
+
+
+class _RememberingTextWrapper(textwrap.TextWrapper):
+    """A :class:`textwrap.TextWrapper` whose :meth:`wrap` remembers its answers
+    when only ``width`` was set (how Taichi's AST transformer makes its wrappers:
+    one per node, for the node's source line and its caret line). ``wrap`` is a pure
+    function of the text and the options, so the answers are the same."""
+
+    def __init__(self, width: int = 70, **options):
+        super().__init__(width=width, **options)
+        self._remember = not options
+
+    def wrap(self, text):
+        if self._remember and isinstance(text, str):
+            return list(_wrapped_lines(text, self.width))
+        return super().wrap(text)
+
+
+def _remember_source_excerpts():
+    """Give Taichi's AST transformer :class:`_RememberingTextWrapper` (module
+    docstring); a Taichi without that module attribute is left as it is."""
+    try:
+        from taichi.lang.ast import ast_transformer_utils as utils
+    except ImportError:
+        return
+    if getattr(utils, "TextWrapper", None) is textwrap.TextWrapper:
+        utils.TextWrapper = _RememberingTextWrapper
+
+
 def _already_initialised(ti) -> bool:
     prog = getattr(ti.lang.impl.get_runtime(), "prog", None)
     return prog is not None
@@ -124,6 +166,7 @@ def ensure_taichi(num_threads: int | None = None):
                 "processes with the 'spawn' method (multiprocessing.get_context('spawn'))."
             )
         ti = _import_taichi()
+        _remember_source_excerpts()
         if _already_initialised(ti):
             fp = ti.lang.impl.get_runtime().default_fp
             if fp != ti.f64:

@@ -165,3 +165,68 @@ def test_kernels_compile_with_i64_literals_and_no_taichi_warning(tmp_path):
     assert "Casting range_for" not in out, out[-3000:]
     rel = float(r.stdout.split("STATIC")[1].split()[0])
     assert rel < 1e-9, rel
+
+
+def _wrap_cases():
+    """Every line of tgear's kernel sources and caret lines of Taichi's kind (short,
+    long, all blank), plus the awkward cases of :mod:`textwrap`."""
+    import glob
+    lines = []
+    for path in sorted(glob.glob(os.path.join(os.path.dirname(__file__), "..", "kernels", "*.py"))):
+        with open(path, encoding="utf-8") as f:
+            lines += f.read().splitlines()
+    carets = [" " * a + "^" * b + " " * c for a in (0, 4, 37, 79) for b in (1, 12, 90)
+              for c in (0, 3, 60)]
+    odd = ["", " ", " " * 120, "\tx = 1\t", "a-b-c " * 30, "x" * 200, "  y = f(a,\n b)",
+           "µ² ε — ∂F/∂θ " * 9, "word " * 16, "word " * 16 + "w"]
+    return lines + carets + odd
+
+
+def test_remembering_text_wrapper_wraps_as_textwrap():
+    from tgear.kernels.runtime import _RememberingTextWrapper
+    cases = _wrap_cases()
+    assert len(cases) > 1000
+    for width in (80, 70, 11):
+        for text in cases + cases:          # the second pass answers from memory
+            got = _RememberingTextWrapper(width=width).wrap(text)
+            assert got == textwrap.TextWrapper(width=width).wrap(text), (width, text)
+    first = _RememberingTextWrapper(width=80).wrap("a b c")
+    first.append("changed")                 # a caller's list is its own
+    assert _RememberingTextWrapper(width=80).wrap("a b c") == ["a b c"]
+    # other options take textwrap's own path
+    w = _RememberingTextWrapper(width=20, initial_indent="> ")
+    assert w.wrap("some words " * 5) == textwrap.TextWrapper(
+        width=20, initial_indent="> ").wrap("some words " * 5)
+
+
+def test_taichi_compile_errors_keep_their_source_excerpt(tmp_path):
+    """With the remembering wrapper installed (ensure_taichi), a kernel's compile
+    error shows the same file, line, source line and carets as with textwrap's."""
+    src = tmp_path / "faulty.py"
+    src.write_text(textwrap.dedent("""
+        import textwrap
+        from tgear.kernels import runtime
+        ti = runtime.ensure_taichi()
+        from taichi.lang.ast import ast_transformer_utils as utils
+        assert utils.TextWrapper is runtime._RememberingTextWrapper
+
+        def faulty(x: ti.types.ndarray(ndim=1)):
+            for i in range(x.shape[0]):
+                x[i] = 2.0 * x[i] + an_undefined_name_that_is_long_enough_to_need_a_wrapped_line_here
+
+        def message(kernel):
+            try:
+                kernel(__import__("numpy").zeros(3))
+            except Exception as e:
+                return str(e)
+            return "NO ERROR"
+
+        remembered = message(ti.kernel(faulty))
+        utils.TextWrapper = textwrap.TextWrapper
+        plain = message(ti.kernel(faulty))
+        print("SAME" if remembered == plain else "DIFFERENT")
+        print(remembered)
+    """))
+    r = subprocess.run([sys.executable, str(src)], capture_output=True, text=True, timeout=300)
+    assert r.stdout.startswith("SAME"), r.stdout + r.stderr
+    assert "faulty.py" in r.stdout and "an_undefined_name" in r.stdout and "^^^" in r.stdout, r.stdout
