@@ -533,3 +533,19 @@ def test_bench_runs():
     res = bench_bearing(sizes=(4,), repeats=1)
     assert {r["model"] for r in res["rows"]} == {"aligned", "tilted"}
     assert res["hot_path_us"] > 0 and all(v > 0 for v in res["compile_s"].values())
+
+
+def test_ocvirk_initial_eccentricity_inverts_the_sommerfeld_number():
+    """The equilibrium's initial guess (bisection) gives back the ε whose S_s (the
+    reference closed form) it was given (< 1e-13) and agrees with Friswell's
+    quartic (< 1e-10 up to ε = 0.99, as in the test above), stops at the lower bound for a light load and says None
+    beyond max_eccentricity."""
+    from tgear.bearing import _ocvirk_eccentricity
+    for eps in (1e-6, 0.01, 0.1, 0.4, 0.7, 0.95, 0.99, 0.999):
+        s_s = float(cf.sommerfeld_from_eccentricity(eps))
+        found = _ocvirk_eccentricity(s_s, 0.9999)
+        assert abs(found - eps) < 1e-13
+        if eps <= 0.99:   # the quartic's roots lose digits nearer ε = 1
+            assert abs(found - cf.eccentricity_from_sommerfeld(s_s)) < 1e-10
+    assert _ocvirk_eccentricity(1e30, 0.9) == 1e-12
+    assert _ocvirk_eccentricity(float(cf.sommerfeld_from_eccentricity(0.95)), 0.9) is None

@@ -57,7 +57,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import brentq
 
 __all__ = ["BearingError", "ShortBearing", "BearingEquilibrium", "BearingBatch", "force_many",
            "force_tilted_many", "pack_params", "reaction_on_housing", "BACKENDS"]
@@ -250,14 +249,25 @@ def _ocvirk_sommerfeld(eps):
 
 
 def _ocvirk_eccentricity(s_s, eps_max):
-    """Root of S_s(ε) = s_s on (0, eps_max) (decreasing), solved in log space."""
+    """Root of S_s(ε) = s_s on (0, eps_max), to 1e-15 in ε: bisection of
+    log S_s(ε) − log s_s, which decreases in ε (≤ 50 halvings, ~0.1 ms; the
+    initial guess of :meth:`ShortBearing.equilibrium`). ``None`` when the root
+    lies beyond ``eps_max``."""
     g = lambda e: math.log(_ocvirk_sommerfeld(e)) - math.log(s_s)  # noqa: E731
-    lo = 1e-12
+    lo, hi = 1e-12, eps_max
     if g(lo) <= 0:
         return lo
-    if g(eps_max) > 0:
+    if g(hi) > 0:
         return None
-    return brentq(g, lo, eps_max, xtol=1e-15, rtol=4 * np.finfo(float).eps)
+    while hi - lo > 1e-15:
+        mid = 0.5 * (lo + hi)
+        if not lo < mid < hi:       # no double between them
+            break
+        if g(mid) > 0:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
 
 
 class JournalGeometry:

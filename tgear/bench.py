@@ -264,7 +264,7 @@ _STARTUP = r"""
 import json, sys, time
 t0 = float(sys.argv[1])
 t_py = time.time()
-import tgear
+import tgear, tgear.cli   # what `tgear run` imports before it computes
 t_import = time.time()
 from tgear.dynamics import setup_dynamics
 model = tgear.build_model(tgear.load_config("paper_spur"))

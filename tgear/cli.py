@@ -215,7 +215,6 @@ def cmd_sweep(args) -> int:
 def cmd_run(args) -> int:
     import time
     from .model import build_model
-    from .report import write_run
     from .sweep import simulate
     t0 = time.time()
     config = _load(args)
@@ -223,6 +222,7 @@ def cmd_run(args) -> int:
     speed = _speed(args, config)
     ds = simulate(model, speed, args.bearing_model or config.solver.bearing_model,
                   **({"steps_per_mesh": args.steps_per_mesh} if args.steps_per_mesh else {}))
+    from .report import write_run   # matplotlib: loaded once the run is computed
     files = write_run(ds, args.out, force=args.force, formats=tuple(args.format.split(",")))
     rms = ", ".join(f"{b} {v:.1f} N" for b, v in zip(ds.bearing.values, ds.bearing_reaction_rms.values))
     print(f"{speed:.1f} rpm ({ds.attrs['bearing_model']} bearings): R = {float(ds.dynamic_coefficient):.4f}; "

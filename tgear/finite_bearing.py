@@ -110,7 +110,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from .bearing import BearingEquilibrium, BearingError, JournalGeometry, ShortBearing
 from .bearing import force_many as short_force_many
@@ -665,6 +664,8 @@ def build_database(bearing, backend="taichi") -> ForceDatabase:
     data (not-a-knot in ε, periodic in α).
     """
     import time
+
+    from scipy.interpolate import CubicSpline
 
     t0 = time.perf_counter()
     key = bearing.geometry_key

@@ -35,9 +35,12 @@ import os
 import tempfile
 import warnings
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import xarray as xr
+
+if TYPE_CHECKING:   # xarray is imported where it is used: a run starts without it (0.3 s)
+    import xarray as xr
 
 __all__ = ["ResultsError", "METADATA", "annotate", "save_results", "load_results",
            "write_summary_csv", "summary_rows"]
@@ -168,6 +171,7 @@ def _encode_attrs(attrs: dict, where: str, problems: list[str]) -> tuple[dict, d
 
 def _encode(ds: xr.Dataset) -> tuple[xr.Dataset, dict]:
     """The Dataset as NetCDF3 can hold it, and the JSON-able restore table."""
+    import xarray as xr
     problems: list[str] = []
     info: dict = {"format": FORMAT_VERSION, "dtypes": {}, "attr_types": {},
                   "coords": [str(c) for c in ds.coords],
@@ -243,6 +247,7 @@ def _restore_attrs(attrs: dict, types: dict) -> dict:
 
 
 def _decode(raw: xr.Dataset, info: dict) -> xr.Dataset:
+    import xarray as xr
     variables = {}
     dtypes = info.get("dtypes", {})
     attr_types = info.get("attr_types", {})
@@ -380,6 +385,7 @@ def load_results(path) -> xr.Dataset:
     Raises ``FileNotFoundError`` if there is no such file and ``ResultsError``
     (a ``ValueError``) if it is not a complete tgear results file.
     """
+    import xarray as xr
     path = Path(path)
     data = path.read_bytes()
     why = _describe_magic(data[:8])
@@ -414,6 +420,7 @@ def load_results(path) -> xr.Dataset:
 
 def _as_sweep(ds: xr.Dataset) -> xr.Dataset:
     """A single-speed Dataset seen as a one-speed sweep (the sweep is returned as is)."""
+    import xarray as xr
     if "speed_rpm" in ds.dims:
         return ds
     out = {}

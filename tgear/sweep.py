@@ -8,8 +8,9 @@ and its message; the sweep goes on.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import xarray as xr
 from threadpoolctl import threadpool_limits
 
 from . import __version__
@@ -17,6 +18,9 @@ from .bearing import BearingError
 from .dynamics import SimulationError, run_dynamics, setup_dynamics
 from .static import StaticError
 from .signals import amplitude_spectrum, dynamic_coefficient, harmonic_lines, modulation_index, rms
+
+if TYPE_CHECKING:   # xarray is imported where it is used: a run starts without it (0.3 s)
+    import xarray as xr
 
 __all__ = ["simulate", "sweep", "run_to_dataset", "summary_variables"]
 
@@ -89,6 +93,7 @@ def _check_speed(speed_rpm):
 
 def run_to_dataset(setup, traj) -> xr.Dataset:
     """Signals of one run (see :func:`simulate`)."""
+    import xarray as xr
     model = setup.model
     names = [b.name for b in model.bearings]
     reaction = -traj.bearing_force                    # on the housings
@@ -523,6 +528,7 @@ def stack_runs(model, speeds, runs, status, messages, bearing_model, options) ->
     revolutions), but their lengths differ where the steps per mesh period differ
     (``solver.max_time_step_us`` at low speed): they are cut to the shortest, i.e.
     to the lowest Nyquist order of the sweep (still ≫ the mesh harmonics)."""
+    import xarray as xr
     runs = _common_orders(runs)
     template = next((r for r in runs if r is not None), None)
     filled = []
@@ -573,6 +579,7 @@ def parameter_sweep(config, name, values, speeds_rpm, bearing_model="nonlinear",
     ``(name, speed_rpm)``. ``store``: as in :func:`sweep`, one subfolder per value.
     """
     import threading
+    import xarray as xr
     from .model import build_model
     cancel = cancel if cancel is not None else threading.Event()
     parts = []
