@@ -336,3 +336,52 @@ def test_batch_engine_is_validated(spur):
     from tgear.config import ConfigError
     with pytest.raises(ConfigError, match=r"batch_engine = 'numba': allowed 'auto'"):
         sweep(spur, [3000.0], batch=2, batch_engine="numba")
+
+
+def test_simulate_with_the_compiled_engine_equals_the_python_driver(spur):
+    """simulate(engine="compiled") runs the compiled steps for one speed: the same
+    series as the one-speed driver (to rounding, REL), the same progress calls,
+    and the Dataset says which engine gave it."""
+    from tgear.sweep import simulate
+    kw = dict(steps_per_mesh=32, max_transient_revolutions=2, record_revolutions=1)
+    seen = {"python": [], "compiled": []}
+    a = simulate(spur, 5500.0, progress=seen["python"].append, **kw)
+    b = simulate(spur, 5500.0, engine="compiled", progress=seen["compiled"].append, **kw)
+    assert (a.attrs["engine"], b.attrs["engine"]) == ("python", "compiled")
+    assert seen["compiled"] == seen["python"] and seen["python"]
+    np.testing.assert_array_equal(a.time.values, b.time.values)
+    for name in ("mesh_force", "bearing_reaction", "journal_position", "transmission_error"):
+        assert _rel(a[name].values, b[name].values) < REL, name
+    assert abs(float(b.dynamic_coefficient) / float(a.dynamic_coefficient) - 1) < REL
+
+
+def test_simulate_engine_is_validated_and_says_where_it_does_not_apply(spur):
+    import tgear
+    from tgear.config import ConfigError
+    from tgear.sweep import simulate
+    with pytest.raises(ConfigError, match="engine = 'fast': allowed 'python'"):
+        simulate(spur, 3000.0, engine="fast")
+    # no imbalance: mesh-periodic, so "auto" shoots the periodic state
+    periodic = tgear.build_model(spur.config.with_overrides(
+        {"operating.imbalance_pinion_mm": 0.0, "operating.imbalance_gear_mm": 0.0}))
+    with pytest.raises(ConfigError, match="engine = 'compiled' at 3000.0 rpm: .*shooting"):
+        simulate(periodic, 3000.0, engine="compiled", steps_per_mesh=16)
+
+
+def test_compiled_engine_reruns_a_speed_it_cannot_step(spur, monkeypatch):
+    """A speed the compiled steps stop (Newton) is rerun by the one-speed driver, as
+    in a batched sweep; a diverging one is an error with the batch's message."""
+    import tgear.batch
+    from tgear.dynamics import SimulationError
+    from tgear.sweep import simulate
+    kw = dict(steps_per_mesh=16, max_transient_revolutions=0, record_revolutions=1)
+    ref = simulate(spur, 4000.0, **kw)
+    monkeypatch.setattr(tgear.batch, "run_batch",
+                        lambda *a, **k: ({}, {0: (True, "at 4000.0 rpm: Newton failed")}))
+    b = simulate(spur, 4000.0, engine="compiled", **kw)
+    assert b.attrs["engine"] == "python (the compiled steps stopped at 4000.0 rpm: Newton failed)"
+    np.testing.assert_array_equal(ref.mesh_force.values, b.mesh_force.values)
+    monkeypatch.setattr(tgear.batch, "run_batch",
+                        lambda *a, **k: ({}, {0: (False, "diverging response at 4000 rpm")}))
+    with pytest.raises(SimulationError, match="diverging response at 4000 rpm"):
+        simulate(spur, 4000.0, engine="compiled", **kw)

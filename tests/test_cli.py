@@ -73,6 +73,19 @@ def test_run_sweep_plot_round_trip(tmp_path):
     assert (tmp_path / "p" / "dynamic_coefficient.png").exists()
 
 
+def test_run_with_the_compiled_engine(tmp_path):
+    """`tgear run --engine compiled` integrates with the compiled steps and says so in
+    the results; an unknown engine is refused by the parser."""
+    from tgear import load_results
+    r = tgear("run", "--speed-rpm", "3000", "--steps-per-mesh", "16", "--out", str(tmp_path),
+              "--set", "solver.max_transient_revolutions=1", "--set",
+              "solver.record_revolutions=1", "--engine", "compiled", "--quiet", "--format", "svg")
+    assert r.returncode == 0, r.stderr
+    assert load_results(tmp_path / "run_3000rpm.nc").attrs["engine"] == "compiled"
+    r = tgear("run", "--engine", "fast")
+    assert r.returncode == 2 and "invalid choice: 'fast'" in r.stderr
+
+
 def test_numerical_failure_exits_1_and_says_where(tmp_path):
     """A journal driven into its clearance (an absurd 0.5 m imbalance) is a numerical
     failure: exit status 1, one line naming the speed, the time and the bearing."""

@@ -544,7 +544,7 @@ class _Records:
 
 def run_batch(setups, *, record_revolutions=None, max_transient_revolutions=None,
               steady_tolerance=None, min_transient_revolutions=1.0, initial=None,
-              on_finished=None, cancel=None, steady_state=None, engine="auto"):
+              on_finished=None, cancel=None, steady_state=None, engine="auto", progress=None):
     """Integrate the speeds of ``setups`` in lock step, each until its own steady
     state, then record it — the criterion, the shooting (``steady_state``) and
     the records of :func:`tgear.dynamics.run_dynamics`, speed by speed. The
@@ -559,7 +559,9 @@ def run_batch(setups, *, record_revolutions=None, max_transient_revolutions=None
     (default) the compiled steps where they apply (:func:`tgear.march.
     compiled_reason`: not while shooting).
     ``initial``: per speed (U, V) or None. ``on_finished(i, trajectory)`` is called
-    as each speed finishes. Returns (trajectories {i: Trajectory}, failures {i:
+    as each speed finishes; ``progress(revolutions)`` at the end of each pinion
+    revolution while a speed is in its transient (as
+    :func:`tgear.dynamics.run_dynamics` calls it). Returns (trajectories {i: Trajectory}, failures {i:
     (rerun, message)}): ``rerun`` is True where the batch could not step the speed
     (Newton, bearing state) and the one-speed driver should run it; False for a
     diverging response (the message says where).
@@ -726,6 +728,8 @@ def run_batch(setups, *, record_revolutions=None, max_transient_revolutions=None
         if n_period and n % n_period == 0:
             shoot(idx[phase[idx] == 3], n)
         if n % per_rev == 0:
+            if progress is not None and tr.any():
+                progress(n / per_rev)
             for j in np.flatnonzero(tr):
                 b = idx[j]
                 if not check(b, t[j]):

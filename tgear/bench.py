@@ -159,12 +159,17 @@ def _model(name):
     return build_model(load_config(name))
 
 
-def _run_steps(setup, n_steps):
-    """run_dynamics of exactly ``n_steps`` recorded steps (no transient); (seconds, traj)."""
-    from .dynamics import run_dynamics
+def _run_steps(setup, n_steps, engine="python"):
+    """Exactly ``n_steps`` recorded steps (no transient) of one speed with the
+    one-speed driver or the compiled steps (``engine``,
+    :func:`tgear.sweep.run_one_speed`); (seconds, traj)."""
+    from .sweep import run_one_speed
     per_rev = setup.model.gear_pair.z1 * setup.steps_per_mesh
     t = time.perf_counter()
-    traj = run_dynamics(setup, record_revolutions=n_steps / per_rev, max_transient_revolutions=0)
+    traj, used = run_one_speed(setup, engine, record_revolutions=n_steps / per_rev,
+                               max_transient_revolutions=0)
+    if used != engine:   # the compiled steps stopped and the driver reran: not their time
+        raise ValueError(f"engine {engine!r} gave {used!r}")
     return time.perf_counter() - t, traj
 
 
@@ -189,8 +194,8 @@ def bench_bearing_section(quick: bool = False, repeats: int = 5) -> dict:
 
 
 def bench_step(models=STEP_MODELS, bearing_models=("linear", "nonlinear"),
-               backends=("taichi", "numpy"), *, speed_rpm=None, n_steps=416, n_short=16,
-               repeats=5, steps_per_mesh=None, reduced=REDUCED_STEP) -> dict:
+               backends=("taichi", "numpy", "compiled"), *, speed_rpm=None, n_steps=416,
+               n_short=16, repeats=5, steps_per_mesh=None, reduced=REDUCED_STEP) -> dict:
     """µs per full time step of the paper's models, Taichi vs NumPy-twin kernels.
 
     For each model and bearing model, ``setup_dynamics`` once (timed as ``setup_s``:
@@ -202,6 +207,11 @@ def bench_step(models=STEP_MODELS, bearing_models=("linear", "nonlinear"),
     the median slope (``_min``: the smallest, a guide on a loaded machine),
     ``run_overhead_ms`` the per-run cost left at zero steps. The
     backends' repeats are interleaved so that a change of load hits both.
+    "compiled" (a pseudo-backend) is the Taichi kernels with the compiled steps
+    (``simulate(engine="compiled")``, :mod:`tgear.march`): ``compiled_first_run_s``
+    holds its kernel's first launch, and ``compiled_speedup`` is the one-speed
+    driver's (Taichi) time over its own; a row where the compiled steps do not
+    apply has none.
     The speed is the config's operating speed unless given; the step is the
     config's (``solver.steps_per_mesh`` with its time-step bound) unless
     ``steps_per_mesh`` is given. ``reduced``: (model, bearing model, cutoff Hz)
@@ -226,10 +236,20 @@ def bench_step(models=STEP_MODELS, bearing_models=("linear", "nonlinear"),
         row["steps_per_mesh"] = int(base.steps_per_mesh)
         row["nonlinear_dofs"] = int(len(base.nl_dofs))
         row["dofs"] = int(base.M.shape[0])
-        setups = {be: dataclasses.replace(base, backend=be) for be in backends}
-        for be, s in setups.items():
-            with _count_newton() as counts:
-                first, traj = _run_steps(s, n_short + n_steps)
+        setups = {be: dataclasses.replace(base, backend="taichi" if be == "compiled" else be)
+                  for be in backends}
+        engine = {be: "compiled" if be == "compiled" else "python" for be in backends}
+        for be, s in list(setups.items()):
+            try:
+                with _count_newton() as counts:
+                    first, traj = _run_steps(s, n_short + n_steps, engine[be])
+            except ValueError as exc:       # the compiled steps do not apply (ConfigError)
+                # or stopped (_run_steps)
+                if be != "compiled":
+                    raise
+                row["compiled_not_applicable"] = str(exc)
+                del setups[be]
+                continue
             iters = traj.newton_iterations or counts["iterations"]
             row[f"{be}_first_run_s"] = first
             row[f"{be}_newton_iterations_per_step"] = iters / max(traj.steps, 1)
@@ -237,11 +257,11 @@ def bench_step(models=STEP_MODELS, bearing_models=("linear", "nonlinear"),
         shorts = {be: [] for be in backends}
         for _ in range(repeats):  # backends interleaved: a change of load hits both
             for be, s in setups.items():
-                t_short, _ = _run_steps(s, n_short)
-                t_long, _ = _run_steps(s, n_short + n_steps)
+                t_short, _ = _run_steps(s, n_short, engine[be])
+                t_long, _ = _run_steps(s, n_short + n_steps, engine[be])
                 shorts[be].append(t_short)
                 slopes[be].append((t_long - t_short) / n_steps)
-        for be in backends:
+        for be in setups:
             per_step = statistics.median(slopes[be])
             if not per_step > 0:
                 # load noise can swamp a short run's difference (--quick): fall back
@@ -252,8 +272,10 @@ def bench_step(models=STEP_MODELS, bearing_models=("linear", "nonlinear"),
             row[f"{be}_us_per_step_min"] = min(slopes[be]) * 1e6
             row[f"{be}_run_overhead_ms"] = max(
                 statistics.median(shorts[be]) - n_short * per_step, 0.0) * 1e3
-        if "taichi" in backends and "numpy" in backends:
+        if "taichi" in setups and "numpy" in setups:
             row["speedup"] = row["numpy_us_per_step"] / row["taichi_us_per_step"]
+        if "taichi" in setups and "compiled" in setups:
+            row["compiled_speedup"] = row["taichi_us_per_step"] / row["compiled_us_per_step"]
         rows.append(row)
     return {"rows": rows, "note": "µs per step = slope between runs of n_short and "
             "n_short + timed_steps steps (Newmark predictor, linear solve, Newton with the "
@@ -609,6 +631,11 @@ def evaluate_targets(result: dict) -> list:
             steps = f" ({r['steps_per_mesh']} steps per mesh)" if "steps_per_mesh" in r else ""
             add(f"paper_spur nonlinear time step ({inner}): µs", f"≤ 150 µs per time step{steps}",
                 r["taichi_us_per_step"], r["taichi_us_per_step"] <= 150.0)
+            if "compiled_us_per_step" in r:
+                inner = "compiled steps" + ("" if structure == "full" else f", {structure}")
+                add(f"paper_spur nonlinear time step ({inner}): µs",
+                    f"≤ 150 µs per time step{steps}", r["compiled_us_per_step"],
+                    r["compiled_us_per_step"] <= 150.0)
     for name, v in result.get("sweep", {}).get("variants", {}).items():
         if v["batch"]:
             add(f"sweep, {name}: µs per speed-step", "≤ 40 µs per speed-step (32 speeds)",
@@ -781,8 +808,10 @@ def format_report(result: dict) -> str:
         lines += [f"Full time step (the config's step, {rows[0]['timed_steps']} timed steps), "
                   "µs per step:", "",
                   "| model | bearings | structure (DOFs) | steps/mesh | s DOFs | Taichi "
-                  "| NumPy twin | speed-up | Newton it./step | run overhead (ms) | first run (s) |",
-                  "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
+                  "| NumPy twin | speed-up | compiled steps | Newton it./step "
+                  "| run overhead (ms) | first run (s) |",
+                  "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: "
+                  "| ---: |"]
         for r in rows:
             g = r.get
             its = g("taichi_newton_iterations_per_step", g("numpy_newton_iterations_per_step"))
@@ -791,10 +820,15 @@ def format_report(result: dict) -> str:
                 f"| {g('structure', 'full')} ({g('dofs', '?')}) | {g('steps_per_mesh', '?')} "
                 f"| {r['nonlinear_dofs']} | {_f(g('taichi_us_per_step'), '.0f')} "
                 f"| {_f(g('numpy_us_per_step'), '.0f')} | {_f(g('speedup'), '.2f')}× "
+                f"| {_f(g('compiled_us_per_step'), '.0f')} "
                 f"| {_f(its, '.2f')} "
                 f"| {_f(g('taichi_run_overhead_ms'), '.1f')} / {_f(g('numpy_run_overhead_ms'), '.1f')} "
-                f"| {_f(g('taichi_first_run_s'), '.2f')} / {_f(g('numpy_first_run_s'), '.2f')} |")
-        lines += ["", "(run overhead and first run: Taichi / NumPy)", ""]
+                f"| {_f(g('taichi_first_run_s'), '.2f')} / {_f(g('numpy_first_run_s'), '.2f')} "
+                f"/ {_f(g('compiled_first_run_s'), '.2f')} |")
+        lines += ["", "(Taichi and NumPy twin: the one-speed driver; compiled steps: "
+                  "simulate(engine=\"compiled\"), the Taichi kernels. Run overhead: Taichi / "
+                  "NumPy; first run: Taichi / NumPy / compiled, the last with its kernel's "
+                  "first launch)", ""]
     if "sweep" in result:
         s = result["sweep"]
         spm = "the config's" if s["steps_per_mesh"] == "config" else s["steps_per_mesh"]

@@ -22,7 +22,8 @@ from .signals import amplitude_spectrum, dynamic_coefficient, harmonic_lines, mo
 if TYPE_CHECKING:   # xarray is imported where it is used: a run starts without it (0.3 s)
     import xarray as xr
 
-__all__ = ["simulate", "sweep", "run_to_dataset", "summary_variables"]
+__all__ = ["simulate", "sweep", "run_to_dataset", "summary_variables", "run_one_speed",
+           "ENGINES"]
 
 N_HARMONICS = 5
 N_SIDEBANDS = 2
@@ -35,7 +36,8 @@ SUMMARY_VARS = ("dynamic_coefficient", "bearing_reaction_rms", "bearing_reaction
 def simulate(model, speed_rpm, bearing_model="nonlinear", *, mesh_model="nonlinear",
              steps_per_mesh=None, record_revolutions=None, max_transient_revolutions=None,
              steady_tolerance=None, imbalance=True, backend="taichi", static=None,
-             resolve_contact_events=True, progress=None, cancel=None) -> xr.Dataset:
+             resolve_contact_events=True, progress=None, cancel=None,
+             engine="python") -> xr.Dataset:
     """Dynamic response of ``model`` at one pinion speed (rpm) as a Dataset.
 
     Variables: ``mesh_force``, ``transmission_error``, ``bearing_reaction`` (on
@@ -49,6 +51,20 @@ def simulate(model, speed_rpm, bearing_model="nonlinear", *, mesh_model="nonline
     a whole contact line enters or leaves the zone (see
     :func:`tgear.dynamics.setup_dynamics`).
 
+    ``engine``: "python" (default), the one-speed driver
+    (:func:`tgear.dynamics.run_dynamics`, NumPy around the Taichi force kernel);
+    "compiled", the compiled steps of the lock-step batch for this one speed
+    (:mod:`tgear.march`: every step of a revolution in one kernel launch), the
+    same scheme to rounding (tests/test_batch.py). The compiled steps take about
+    half the time per step (``tgear bench --only step``) but their kernel's first
+    launch in a process costs ~8 s (warm Taichi cache, these machines): they pay
+    off for long runs and for repeated runs in one session (a notebook). They do
+    not apply with finite-length bearings or the shooting steady state
+    (``solver.steady_state`` "periodic", or "auto" with a mesh-periodic
+    response): a ``ConfigError`` says so. A step they cannot take reruns the
+    speed with the one-speed driver, as a batched sweep does; the Dataset's
+    ``engine`` attribute says which engine gave it.
+
     BLAS runs on one thread inside (threadpoolctl), whatever the process set up:
     the dense products are small, and a multithreaded BLAS rounds differently,
     which would make results depend on the import order (numpy before tgear).
@@ -58,31 +74,75 @@ def simulate(model, speed_rpm, bearing_model="nonlinear", *, mesh_model="nonline
                      max_transient_revolutions=max_transient_revolutions,
                      steady_tolerance=steady_tolerance, imbalance=imbalance, backend=backend,
                      static=static, resolve_contact_events=resolve_contact_events,
-                     progress=progress, cancel=cancel)[0]
+                     progress=progress, cancel=cancel, engine=engine)[0]
+
+
+#: engines of a one-speed run (:func:`simulate`)
+ENGINES = ("python", "compiled")
 
 
 def _simulate(model, speed_rpm, bearing_model, *, mesh_model="nonlinear", steps_per_mesh=None,
               record_revolutions=None, max_transient_revolutions=None, steady_tolerance=None,
               imbalance=True, backend="taichi", static=None, resolve_contact_events=True,
-              progress=None, cancel=None, previous=None):
+              progress=None, cancel=None, previous=None, engine="python"):
     """(Dataset, final state for continuation) of one speed; ``previous``: the final
     state of a neighbouring speed to start from (:func:`tgear.dynamics.continued_state`)."""
     from .dynamics import continued_state
     _check_speed(speed_rpm)
+    _check_engine(engine)
     with threadpool_limits(limits=1, user_api="blas"):
         setup = setup_dynamics(model, speed_rpm, bearing_model=bearing_model,
                                mesh_model=mesh_model, steps_per_mesh=steps_per_mesh,
                                imbalance=imbalance, backend=backend, static=static,
                                resolve_contact_events=resolve_contact_events)
         initial = continued_state(setup, previous) if previous is not None else None
-        traj = run_dynamics(setup, record_revolutions=record_revolutions,
-                            max_transient_revolutions=max_transient_revolutions,
-                            steady_tolerance=steady_tolerance, progress=progress, cancel=cancel,
-                            initial=initial)
+        traj, used = run_one_speed(setup, engine, record_revolutions=record_revolutions,
+                                   max_transient_revolutions=max_transient_revolutions,
+                                   steady_tolerance=steady_tolerance, progress=progress,
+                                   cancel=cancel, initial=initial)
         ds = run_to_dataset(setup, traj)
+        ds.attrs["engine"] = used
         ds.attrs["continued_from_rpm"] = float(previous[3]) if previous is not None else float("nan")
         U, V = traj.final_state
         return ds, (U, V, setup.static.displacement, float(speed_rpm))
+
+
+def _check_engine(engine):
+    if engine not in ENGINES:
+        from .config import ConfigError
+        raise ConfigError(f"engine = {engine!r}: allowed 'python' (the one-speed driver) or "
+                          "'compiled' (the compiled steps, tgear.march)")
+
+
+def run_one_speed(setup, engine="python", *, progress=None, cancel=None, initial=None,
+                  **run_options):
+    """(trajectory, the engine that gave it) of one speed: the one-speed driver
+    (:func:`tgear.dynamics.run_dynamics`) or the compiled steps
+    (:func:`tgear.batch.run_batch` of this speed alone, ``engine="compiled"``);
+    see :func:`simulate`. ``run_options``: ``record_revolutions``,
+    ``max_transient_revolutions``, ``steady_tolerance``."""
+    _check_engine(engine)
+    if engine == "compiled":
+        from .batch import run_batch
+        from .config import ConfigError
+        try:
+            trajs, failures = run_batch([setup], engine="compiled", progress=progress,
+                                        cancel=cancel, **run_options,
+                                        initial=None if initial is None else [initial])
+        except ValueError as exc:      # the compiled steps do not apply
+            raise ConfigError(f"engine = 'compiled' at {setup.speed_rpm:.1f} rpm: "
+                              f"{str(exc).removeprefix('run_batch: ')}; use engine = "
+                              "'python'") from None
+        if 0 in trajs:
+            return trajs[0], "compiled"
+        rerun, message = failures[0]
+        if not rerun:                  # a diverging response: the driver would say the same
+            raise SimulationError(message)
+        note = f"python (the compiled steps stopped {message})"
+        return run_dynamics(setup, progress=progress, cancel=cancel, initial=initial,
+                            **run_options), note
+    return run_dynamics(setup, progress=progress, cancel=cancel, initial=initial,
+                        **run_options), "python"
 
 
 def _check_speed(speed_rpm):
