@@ -279,6 +279,11 @@ def test_finite_bearings_are_not_batched():
                                                  overrides={"bearing.model": "finite"}))
     with pytest.raises(ValueError, match="finite-length"):
         run_batch([setup_dynamics(finite, 5000.0, steps_per_mesh=16)])
+    from tgear.config import ConfigError
+    from tgear.sweep import simulate
+    with pytest.raises(ConfigError, match="engine = 'compiled' at 5000.0 rpm: the compiled "
+                                          "steps do not apply \\(finite-length"):
+        simulate(finite, 5000.0, engine="compiled", steps_per_mesh=16)
     kw = dict(steps_per_mesh=16, max_transient_revolutions=0.5, record_revolutions=1,
               critical_speeds=False, imbalance=False)
     with pytest.warns(UserWarning, match="batch = 2 ignored: finite-length"):
@@ -364,7 +369,8 @@ def test_simulate_engine_is_validated_and_says_where_it_does_not_apply(spur):
     # no imbalance: mesh-periodic, so "auto" shoots the periodic state
     periodic = tgear.build_model(spur.config.with_overrides(
         {"operating.imbalance_pinion_mm": 0.0, "operating.imbalance_gear_mm": 0.0}))
-    with pytest.raises(ConfigError, match="engine = 'compiled' at 3000.0 rpm: .*shooting"):
+    with pytest.raises(ConfigError, match="engine = 'compiled' at 3000.0 rpm: the compiled "
+                                          "steps do not apply \\(the periodic steady state"):
         simulate(periodic, 3000.0, engine="compiled", steps_per_mesh=16)
 
 

@@ -72,6 +72,12 @@ def test_step_sweep_profile(bench):
             assert r[f"{be}_newton_iterations_per_step"] >= 1   # the mesh is always nonlinear
             assert r[f"{be}_run_overhead_ms"] >= 0 and positive(r[f"{be}_first_run_s"])
         assert r["speedup"] == pytest.approx(r["numpy_us_per_step"] / r["taichi_us_per_step"])
+        # the compiled steps of one speed (simulate(engine="compiled")) apply to every row
+        assert "compiled_not_applicable" not in r and positive(r["compiled_us_per_step"])
+        assert r["compiled_speedup"] == pytest.approx(r["taichi_us_per_step"]
+                                                      / r["compiled_us_per_step"])
+        assert r["compiled_newton_iterations_per_step"] == pytest.approx(
+            r["taichi_newton_iterations_per_step"], rel=0.05)
         assert r["nonlinear_dofs"] > 0 and positive(r["setup_s"])
         assert r["steps_per_mesh"] >= 8 and r["dofs"] > r["nonlinear_dofs"]
     full = {r["structure"]: r for r in rows if (r["model"], r["bearing_model"])
@@ -117,6 +123,8 @@ def test_targets_and_table(bench):
     assert "paper_spur nonlinear time step (Taichi): µs" in names
     for t in result["targets"]:
         assert positive(t["value"]) and isinstance(t["met"], bool)
+    assert "paper_spur nonlinear time step (compiled steps): µs" in {
+        t["name"] for t in result["targets"]}
     for text in ("Mesh contact kernel", "Bearing kernels", "Full time step", "Sweep:",
                  "Profile:", "Start-up", "Targets:", "speed-up"):
         assert text in stdout

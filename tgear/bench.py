@@ -10,7 +10,9 @@ Sections (``only``):
   config's time step (Newmark predictor, linear solve, Newton iterations with
   the contact algorithm, the recording), linear and nonlinear bearings, the
   spur nonlinear case also on the reduced structure, ``backend="taichi"`` vs
-  ``"numpy"``: µs per step and Newton iterations per step;
+  ``"numpy"`` with the one-speed driver, and the Taichi kernels on the compiled
+  steps (``simulate(engine="compiled")``): µs per step and Newton iterations per
+  step;
 * ``sweep`` — a nonlinear speed sweep of the paper's spur model: wall time, s per
   speed, µs per speed-step, one speed at a time and in lock-step batches, on the
   full and the Craig–Bampton reduced structure, in one process or two
@@ -209,9 +211,10 @@ def bench_step(models=STEP_MODELS, bearing_models=("linear", "nonlinear"),
     backends' repeats are interleaved so that a change of load hits both.
     "compiled" (a pseudo-backend) is the Taichi kernels with the compiled steps
     (``simulate(engine="compiled")``, :mod:`tgear.march`): ``compiled_first_run_s``
-    holds its kernel's first launch, and ``compiled_speedup`` is the one-speed
-    driver's (Taichi) time over its own; a row where the compiled steps do not
-    apply has none.
+    holds its kernel's first launch in the process's first row, and
+    ``compiled_speedup`` is the one-speed driver's (Taichi) time over its own; a
+    row where the compiled steps do not apply or stop (the driver reran) has none
+    and says why in ``compiled_not_applicable``.
     The speed is the config's operating speed unless given; the step is the
     config's (``solver.steps_per_mesh`` with its time-step bound) unless
     ``steps_per_mesh`` is given. ``reduced``: (model, bearing model, cutoff Hz)
@@ -230,7 +233,8 @@ def bench_step(models=STEP_MODELS, bearing_models=("linear", "nonlinear"),
                "structure": "full" if cutoff is None else f"reduced {cutoff / 1e3:g} kHz",
                "timed_steps": n_steps}
         t = time.perf_counter()
-        base = setup_dynamics(model, speed, bearing_model=bm, backend=backends[0],
+        base = setup_dynamics(model, speed, bearing_model=bm,
+                              backend="numpy" if backends[0] == "numpy" else "taichi",
                               steps_per_mesh=steps_per_mesh, reduction_cutoff_hz=cutoff or 0)
         row["setup_s"] = time.perf_counter() - t
         row["steps_per_mesh"] = int(base.steps_per_mesh)
@@ -256,9 +260,16 @@ def bench_step(models=STEP_MODELS, bearing_models=("linear", "nonlinear"),
         slopes = {be: [] for be in backends}
         shorts = {be: [] for be in backends}
         for _ in range(repeats):  # backends interleaved: a change of load hits both
-            for be, s in setups.items():
-                t_short, _ = _run_steps(s, n_short, engine[be])
-                t_long, _ = _run_steps(s, n_short + n_steps, engine[be])
+            for be, s in list(setups.items()):
+                try:
+                    t_short, _ = _run_steps(s, n_short, engine[be])
+                    t_long, _ = _run_steps(s, n_short + n_steps, engine[be])
+                except ValueError as exc:   # the compiled steps stopped (_run_steps)
+                    if be != "compiled":
+                        raise
+                    row["compiled_not_applicable"] = str(exc)
+                    del setups[be]
+                    continue
                 shorts[be].append(t_short)
                 slopes[be].append((t_long - t_short) / n_steps)
         for be in setups:

@@ -37,9 +37,30 @@ def out_layout(nb: int, nk: int) -> dict:
 
 def compiled_reason(ls, n_period) -> str | None:
     """None when the lock-step ``ls`` can run compiled, else why not."""
+    return _reason(n_period, ls.forces.mesh)
+
+
+def one_speed_reason(setup, **run_options) -> str | None:
+    """None when the compiled steps can run ``setup``'s speed alone
+    (``run_options`` as :func:`tgear.batch.run_batch` takes them:
+    ``record_revolutions``, ``max_transient_revolutions``, ``steady_tolerance``),
+    else why not — the checks of :func:`tgear.batch.run_batch` and
+    :func:`compiled_reason`, made before any step."""
+    from .batch import batchable
+    from .dynamics import run_schedule
+    if setup.bearing_model == "nonlinear":
+        why = batchable(setup.model)
+        if why:
+            return why
+    n_period = run_schedule(setup, run_options.get("record_revolutions"),
+                            run_options.get("max_transient_revolutions"),
+                            run_options.get("steady_tolerance"))[5]
+    return _reason(n_period, setup.model.mesh if setup.mesh_model == "nonlinear" else None)
+
+
+def _reason(n_period, mesh) -> str | None:
     if n_period:
         return "the periodic steady state (shooting) steps one step at a time"
-    mesh = ls.forces.mesh
     if mesh is not None and not mesh.slice_table_fits:
         return "the mesh grid is too fine for the slice-product table"
     return None

@@ -59,11 +59,12 @@ def simulate(model, speed_rpm, bearing_model="nonlinear", *, mesh_model="nonline
     half the time per step (``tgear bench --only step``) but their kernel's first
     launch in a process costs ~8 s (warm Taichi cache, these machines): they pay
     off for long runs and for repeated runs in one session (a notebook). They do
-    not apply with finite-length bearings or the shooting steady state
+    not apply to nonlinear finite-length bearings, the shooting steady state
     (``solver.steady_state`` "periodic", or "auto" with a mesh-periodic
-    response): a ``ConfigError`` says so. A step they cannot take reruns the
-    speed with the one-speed driver, as a batched sweep does; the Dataset's
-    ``engine`` attribute says which engine gave it.
+    response) or a mesh grid too fine for their slice-product table: a
+    ``ConfigError`` says which. A step they cannot take reruns the speed with
+    the one-speed driver (its progress calls start again), as a batched sweep
+    does; the Dataset's ``engine`` attribute says which engine gave it.
 
     BLAS runs on one thread inside (threadpoolctl), whatever the process set up:
     the dense products are small, and a multithreaded BLAS rounds differently,
@@ -125,14 +126,14 @@ def run_one_speed(setup, engine="python", *, progress=None, cancel=None, initial
     if engine == "compiled":
         from .batch import run_batch
         from .config import ConfigError
-        try:
-            trajs, failures = run_batch([setup], engine="compiled", progress=progress,
-                                        cancel=cancel, **run_options,
-                                        initial=None if initial is None else [initial])
-        except ValueError as exc:      # the compiled steps do not apply
-            raise ConfigError(f"engine = 'compiled' at {setup.speed_rpm:.1f} rpm: "
-                              f"{str(exc).removeprefix('run_batch: ')}; use engine = "
-                              "'python'") from None
+        from .march import one_speed_reason
+        why = one_speed_reason(setup, **run_options)
+        if why:
+            raise ConfigError(f"engine = 'compiled' at {setup.speed_rpm:.1f} rpm: the compiled "
+                              f"steps do not apply ({why}); use engine = 'python'")
+        trajs, failures = run_batch([setup], engine="compiled", progress=progress,
+                                    cancel=cancel, **run_options,
+                                    initial=None if initial is None else [initial])
         if 0 in trajs:
             return trajs[0], "compiled"
         rerun, message = failures[0]
