@@ -391,3 +391,25 @@ def test_compiled_engine_reruns_a_speed_it_cannot_step(spur, monkeypatch):
                         lambda *a, **k: ({}, {0: (False, "diverging response at 4000 rpm")}))
     with pytest.raises(SimulationError, match="diverging response at 4000 rpm"):
         simulate(spur, 4000.0, engine="compiled", **kw)
+
+
+def test_solver_engine_of_the_config_is_the_default_and_falls_back_where_it_cannot(spur):
+    """solver.engine = "compiled" makes the compiled steps the default of simulate
+    (and of a sweep without a batch); where they do not apply the config's
+    preference gives the driver, with the reason in the engine attribute, while an
+    explicit engine="compiled" is an error (test above)."""
+    import tgear
+    from tgear.sweep import simulate
+    kw = dict(steps_per_mesh=16, max_transient_revolutions=1, record_revolutions=1)
+    compiled = tgear.build_model(spur.config.with_overrides({"solver.engine": "compiled"}))
+    a = simulate(compiled, 4000.0, **kw)
+    b = simulate(compiled, 4000.0, engine="python", **kw)
+    assert (a.attrs["engine"], b.attrs["engine"]) == ("compiled", "python")
+    assert _rel(a.mesh_force.values, b.mesh_force.values) < REL
+    sw = sweep(compiled, [4000.0], critical_speeds=False, **kw)
+    assert float(sw.dynamic_coefficient[0]) == float(a.dynamic_coefficient)
+    periodic = tgear.build_model(compiled.config.with_overrides(
+        {"operating.imbalance_pinion_mm": 0.0, "operating.imbalance_gear_mm": 0.0}))
+    c = simulate(periodic, 4000.0, **kw)
+    assert c.attrs["engine"] == ("python (the compiled steps do not apply: the periodic "
+                                 "steady state (shooting) steps one step at a time)")

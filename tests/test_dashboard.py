@@ -179,6 +179,11 @@ def test_overrides_reach_the_sweep(fake_dash):
     assert run.config.gear.base_helix_angle == 10.0
     assert all(b.viscosity == 0.02 for b in run.config.bearings)
     assert "β_b=10" in run.label and "no imbalance" in run.label
+    assert run.config.solver.engine == "python"
+    dash.controls["engine"].value = "compiled"      # reaches the config the runs use
+    assert dash.run()
+    _wait(dash)
+    assert dash.runs[-1].config.solver.engine == "compiled"
 
 
 # --------------------------------------------------------------------------- runs

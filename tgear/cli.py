@@ -221,7 +221,7 @@ def cmd_run(args) -> int:
     model = build_model(config)
     speed = _speed(args, config)
     ds = simulate(model, speed, args.bearing_model or config.solver.bearing_model,
-                  engine=getattr(args, "engine", "python"),
+                  engine=getattr(args, "engine", None),
                   **({"steps_per_mesh": args.steps_per_mesh} if args.steps_per_mesh else {}))
     from .report import write_run   # matplotlib: loaded once the run is computed
     files = write_run(ds, args.out, force=args.force, formats=tuple(args.format.split(",")))
@@ -359,10 +359,10 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--force", action="store_true")
     sp.add_argument("--quiet", action="store_true")
     sp.add_argument("--format", default="png", help="figure formats, e.g. png,svg")
-    sp.add_argument("--engine", choices=("python", "compiled"), default="python",
-                    help="python: the one-speed driver (default); compiled: the compiled "
-                         "steps, about half the time per step after a first launch of ~8 s "
-                         "(for long runs)")
+    sp.add_argument("--engine", choices=("python", "compiled"), default=None,
+                    help="python: the one-speed driver; compiled: the compiled steps, about "
+                         "half the time per step after a first launch of ~8 s (for long "
+                         "runs); default: the config's solver.engine (python)")
     sp.set_defaults(func=cmd_run)
     sp = sub.add_parser("plot", help="re-plot saved results (.nc)")
     sp.add_argument("results")

@@ -125,6 +125,8 @@ PARAMETERS = (
           ("auto", "periodic", "transient")),
     Param("transient", "solver", "max transient (rev)", ("solver.max_transient_revolutions",)),
     Param("record", "solver", "recorded (rev)", ("solver.record_revolutions",)),
+    Param("engine", "solver", "engine of a speed run", ("solver.engine",), "choice",
+          ("python", "compiled")),
 )
 GROUPS = ("operating", "gear", "bearings", "solver")
 _SHORT = {"speed_min": "from", "speed_max": "to", "n_speeds": "n", "speed": "N", "torque": "C_m",
@@ -133,7 +135,8 @@ _SHORT = {"speed_min": "from", "speed_max": "to", "n_speeds": "n", "speed": "N",
           "relief_length_pinion": "L_relief1", "relief_length_gear": "L_relief2",
           "crowning": "crown", "stiffness_model": "k", "clearance_pinion": "C1",
           "clearance_gear": "C2", "viscosity": "μ", "steps_per_mesh": "steps", "damping": "ζ",
-          "steady_state": "steady", "transient": "transient", "record": "record"}
+          "steady_state": "steady", "transient": "transient", "record": "record",
+          "engine": "engine"}
 
 
 def _expand_keys(config: Config, keys) -> list[str]:

@@ -37,7 +37,7 @@ def simulate(model, speed_rpm, bearing_model="nonlinear", *, mesh_model="nonline
              steps_per_mesh=None, record_revolutions=None, max_transient_revolutions=None,
              steady_tolerance=None, imbalance=True, backend="taichi", static=None,
              resolve_contact_events=True, progress=None, cancel=None,
-             engine="python") -> xr.Dataset:
+             engine=None) -> xr.Dataset:
     """Dynamic response of ``model`` at one pinion speed (rpm) as a Dataset.
 
     Variables: ``mesh_force``, ``transmission_error``, ``bearing_reaction`` (on
@@ -51,7 +51,7 @@ def simulate(model, speed_rpm, bearing_model="nonlinear", *, mesh_model="nonline
     a whole contact line enters or leaves the zone (see
     :func:`tgear.dynamics.setup_dynamics`).
 
-    ``engine``: "python" (default), the one-speed driver
+    ``engine`` (default: the config's ``solver.engine``): "python", the one-speed driver
     (:func:`tgear.dynamics.run_dynamics`, NumPy around the Taichi force kernel);
     "compiled", the compiled steps of the lock-step batch for this one speed
     (:mod:`tgear.march`: every step of a revolution in one kernel launch), the
@@ -61,8 +61,9 @@ def simulate(model, speed_rpm, bearing_model="nonlinear", *, mesh_model="nonline
     off for long runs and for repeated runs in one session (a notebook). They do
     not apply to nonlinear finite-length bearings, the shooting steady state
     (``solver.steady_state`` "periodic", or "auto" with a mesh-periodic
-    response) or a mesh grid too fine for their slice-product table: a
-    ``ConfigError`` says which. A step they cannot take reruns the speed with
+    response) or a mesh grid too fine for their slice-product table: asked for
+    here, a ``ConfigError`` says which; from the config, the one-speed driver
+    runs instead. A step they cannot take reruns the speed with
     the one-speed driver (its progress calls start again), as a batched sweep
     does; the Dataset's ``engine`` attribute says which engine gave it.
 
@@ -85,11 +86,13 @@ ENGINES = ("python", "compiled")
 def _simulate(model, speed_rpm, bearing_model, *, mesh_model="nonlinear", steps_per_mesh=None,
               record_revolutions=None, max_transient_revolutions=None, steady_tolerance=None,
               imbalance=True, backend="taichi", static=None, resolve_contact_events=True,
-              progress=None, cancel=None, previous=None, engine="python"):
+              progress=None, cancel=None, previous=None, engine=None):
     """(Dataset, final state for continuation) of one speed; ``previous``: the final
     state of a neighbouring speed to start from (:func:`tgear.dynamics.continued_state`)."""
     from .dynamics import continued_state
     _check_speed(speed_rpm)
+    strict = engine is not None         # asked for in the call, not the config's preference
+    engine = engine or model.config.solver.engine
     _check_engine(engine)
     with threadpool_limits(limits=1, user_api="blas"):
         setup = setup_dynamics(model, speed_rpm, bearing_model=bearing_model,
@@ -100,7 +103,7 @@ def _simulate(model, speed_rpm, bearing_model, *, mesh_model="nonlinear", steps_
         traj, used = run_one_speed(setup, engine, record_revolutions=record_revolutions,
                                    max_transient_revolutions=max_transient_revolutions,
                                    steady_tolerance=steady_tolerance, progress=progress,
-                                   cancel=cancel, initial=initial)
+                                   cancel=cancel, initial=initial, strict=strict)
         ds = run_to_dataset(setup, traj)
         ds.attrs["engine"] = used
         ds.attrs["continued_from_rpm"] = float(previous[3]) if previous is not None else float("nan")
@@ -116,34 +119,43 @@ def _check_engine(engine):
 
 
 def run_one_speed(setup, engine="python", *, progress=None, cancel=None, initial=None,
-                  **run_options):
+                  strict=True, **run_options):
     """(trajectory, the engine that gave it) of one speed: the one-speed driver
     (:func:`tgear.dynamics.run_dynamics`) or the compiled steps
     (:func:`tgear.batch.run_batch` of this speed alone, ``engine="compiled"``);
-    see :func:`simulate`. ``run_options``: ``record_revolutions``,
-    ``max_transient_revolutions``, ``steady_tolerance``."""
+    see :func:`simulate`. Where the compiled steps do not apply, ``strict`` raises
+    a ``ConfigError``; otherwise the driver runs and the engine returned says why.
+    ``run_options``: ``record_revolutions``, ``max_transient_revolutions``,
+    ``steady_tolerance``."""
     _check_engine(engine)
+    note = "python"
     if engine == "compiled":
-        from .batch import run_batch
-        from .config import ConfigError
         from .march import one_speed_reason
         why = one_speed_reason(setup, **run_options)
-        if why:
+        if why is None:
+            return _run_compiled(setup, progress, cancel, initial, run_options)
+        if strict:
+            from .config import ConfigError
             raise ConfigError(f"engine = 'compiled' at {setup.speed_rpm:.1f} rpm: the compiled "
                               f"steps do not apply ({why}); use engine = 'python'")
-        trajs, failures = run_batch([setup], engine="compiled", progress=progress,
-                                    cancel=cancel, **run_options,
-                                    initial=None if initial is None else [initial])
-        if 0 in trajs:
-            return trajs[0], "compiled"
-        rerun, message = failures[0]
-        if not rerun:                  # a diverging response: the driver would say the same
-            raise SimulationError(message)
-        note = f"python (the compiled steps stopped {message})"
-        return run_dynamics(setup, progress=progress, cancel=cancel, initial=initial,
-                            **run_options), note
+        note = f"python (the compiled steps do not apply: {why})"
     return run_dynamics(setup, progress=progress, cancel=cancel, initial=initial,
-                        **run_options), "python"
+                        **run_options), note
+
+
+def _run_compiled(setup, progress, cancel, initial, run_options):
+    """:func:`run_one_speed` on the compiled steps; a speed they stop (Newton, a
+    journal on its clearance circle) is rerun by the driver, as in a batched sweep."""
+    from .batch import run_batch
+    trajs, failures = run_batch([setup], engine="compiled", progress=progress, cancel=cancel,
+                                initial=None if initial is None else [initial], **run_options)
+    if 0 in trajs:
+        return trajs[0], "compiled"
+    rerun, message = failures[0]
+    if not rerun:                  # a diverging response: the driver would say the same
+        raise SimulationError(message)
+    return run_dynamics(setup, progress=progress, cancel=cancel, initial=initial,
+                        **run_options), f"python (the compiled steps stopped {message})"
 
 
 def _check_speed(speed_rpm):
