@@ -206,6 +206,12 @@ def test_speed_the_batch_cannot_step_is_rerun_alone(spur, monkeypatch):
     np.testing.assert_array_equal(a.bearing_reaction_rms, b.bearing_reaction_rms)
     assert abs(float(batched.dynamic_coefficient.sel(speed_rpm=3000.0))
                / float(serial.dynamic_coefficient.sel(speed_rpm=3000.0)) - 1) < REL
+    # the rerun is the driver's even where the config prefers the compiled steps
+    import tgear
+    compiled = tgear.build_model(spur.config.with_overrides({"solver.engine": "compiled"}))
+    calls["n"] = 0
+    c = sweep(compiled, speeds, batch=2, **kw).sel(speed_rpm=4000.0)
+    assert float(c.dynamic_coefficient) == float(a.dynamic_coefficient)
 
 
 def test_speed_the_compiled_steps_drop_is_rerun_alone(spur, monkeypatch):

@@ -74,14 +74,19 @@ def test_run_sweep_plot_round_trip(tmp_path):
 
 
 def test_run_with_the_compiled_engine(tmp_path):
-    """`tgear run --engine compiled` integrates with the compiled steps and says so in
-    the results; an unknown engine is refused by the parser."""
+    """`tgear run --engine compiled` (or the config's solver.engine) integrates with
+    the compiled steps and says so in the results; --engine overrides the config's;
+    an unknown engine is refused by the parser."""
     from tgear import load_results
-    r = tgear("run", "--speed-rpm", "3000", "--steps-per-mesh", "16", "--out", str(tmp_path),
-              "--set", "solver.max_transient_revolutions=1", "--set",
-              "solver.record_revolutions=1", "--engine", "compiled", "--quiet", "--format", "svg")
-    assert r.returncode == 0, r.stderr
-    assert load_results(tmp_path / "run_3000rpm.nc").attrs["engine"] == "compiled"
+    common = ("run", "--speed-rpm", "3000", "--steps-per-mesh", "16", "--set",
+              "solver.max_transient_revolutions=1", "--set", "solver.record_revolutions=1",
+              "--set", "solver.engine=compiled", "--quiet", "--format", "svg", "--force")
+    for flag, expected in (((), "compiled"), (("--engine", "compiled"), "compiled"),
+                           (("--engine", "python"), "python")):
+        out = tmp_path / expected / str(len(flag))
+        r = tgear(*common, "--out", str(out), *flag)
+        assert r.returncode == 0, r.stderr
+        assert load_results(out / "run_3000rpm.nc").attrs["engine"] == expected, flag
     r = tgear("run", "--engine", "fast")
     assert r.returncode == 2 and "invalid choice: 'fast'" in r.stderr
 

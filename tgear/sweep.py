@@ -482,7 +482,8 @@ def _sweep_batched(model, speeds, bearing_model, batch, progress, cancel, on_res
                     for i, (rerun, message) in sorted(failures.items()):
                         speed = part[i].speed_rpm
                         emit(speed, _speed_row(model, speed, bearing_model, cancel, None,
-                                               dict(options, steps_per_mesh=n_steps))[0]
+                                               dict(options, steps_per_mesh=n_steps,
+                                                    engine="python"))[0]
                              if rerun else (speed, None, "failed", message))
         except KeyboardInterrupt:
             if cancel is not None:
