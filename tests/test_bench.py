@@ -147,3 +147,28 @@ def test_targets_from_a_synthetic_result():
 def test_unknown_section_is_bad_input(capsys):
     assert cli.main(["bench", "--only", "mesh,nope"]) == 2
     assert "nope" in capsys.readouterr().err
+
+
+def test_step_drops_compiled_steps_that_stop(monkeypatch):
+    """Compiled steps that stop in the timed repeats (the driver reran: not their
+    time) leave the row without a compiled time and say why; the driver's time
+    is kept. Steps are faked: only the set-up runs."""
+    from types import SimpleNamespace
+    import tgear.bench as tb
+    calls = {"compiled": 0}
+
+    def fake(setup, n, engine="python"):
+        if engine == "compiled":
+            calls["compiled"] += 1
+            if calls["compiled"] > 1:
+                raise ValueError("engine 'compiled' gave 'python (stopped)'")
+        return n * 1e-6, SimpleNamespace(newton_iterations=n, steps=n)
+    monkeypatch.setattr(tb, "_run_steps", fake)
+    out = tb.bench_step(models=("paper_spur",), bearing_models=("nonlinear",), reduced=(),
+                        backends=("taichi", "compiled"), n_steps=32, n_short=8, repeats=2,
+                        steps_per_mesh=16)
+    (row,) = out["rows"]
+    assert row["compiled_not_applicable"] == "engine 'compiled' gave 'python (stopped)'"
+    assert "compiled_us_per_step" not in row and "compiled_speedup" not in row
+    assert row["taichi_us_per_step"] == pytest.approx(1.0)
+    assert calls["compiled"] == 2

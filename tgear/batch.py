@@ -118,9 +118,13 @@ def _products(mats, idx, v):
     return np.array([mats[b] @ v[j] for j, b in enumerate(idx)]).reshape(len(idx), -1)
 
 
-def batchable(model) -> str | None:
-    """None when the model's sweeps can be batched, else why not (a message)."""
+def batchable(model, bearing_model="nonlinear") -> str | None:
+    """None when the model's sweeps with ``bearing_model`` can be batched, else why
+    not (a message): the nonlinear finite-length bearings have no batched
+    evaluation (linear bearings are part of the linear structure)."""
     from .finite_bearing import FiniteBearing
+    if bearing_model != "nonlinear":
+        return None
     if any(isinstance(b.bearing, FiniteBearing) for b in model.bearings):
         return "finite-length bearings are evaluated one speed at a time"
     return None
@@ -573,7 +577,7 @@ def run_batch(setups, *, record_revolutions=None, max_transient_revolutions=None
     if len({batch_key(s) for s in setups}) != 1:
         raise ValueError("run_batch: the setups differ in model, steps per mesh period, bearing "
                          "or mesh model, imbalance or backend; group them by batch_key")
-    why = batchable(setups[0].model) if setups[0].bearing_model == "nonlinear" else None
+    why = batchable(setups[0].model, setups[0].bearing_model)
     if why:
         raise ValueError(f"run_batch: {why}")
     s0 = setups[0]

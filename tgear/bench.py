@@ -242,34 +242,37 @@ def bench_step(models=STEP_MODELS, bearing_models=("linear", "nonlinear"),
         row["dofs"] = int(base.M.shape[0])
         setups = {be: dataclasses.replace(base, backend="taichi" if be == "compiled" else be)
                   for be in backends}
-        engine = {be: "compiled" if be == "compiled" else "python" for be in backends}
-        for be, s in list(setups.items()):
+
+        def run(be, n):
+            """_run_steps of ``be``; None where the compiled steps do not apply
+            (ConfigError) or stop (_run_steps): ``be`` is dropped, the reason kept."""
             try:
-                with _count_newton() as counts:
-                    first, traj = _run_steps(s, n_short + n_steps, engine[be])
-            except ValueError as exc:       # the compiled steps do not apply (ConfigError)
-                # or stopped (_run_steps)
+                return _run_steps(setups[be], n, "compiled" if be == "compiled" else "python")
+            except ValueError as exc:
                 if be != "compiled":
                     raise
                 row["compiled_not_applicable"] = str(exc)
                 del setups[be]
+                return None
+
+        for be in list(setups):
+            with _count_newton() as counts:
+                done = run(be, n_short + n_steps)
+            if done is None:
                 continue
+            first, traj = done
             iters = traj.newton_iterations or counts["iterations"]
             row[f"{be}_first_run_s"] = first
             row[f"{be}_newton_iterations_per_step"] = iters / max(traj.steps, 1)
         slopes = {be: [] for be in backends}
         shorts = {be: [] for be in backends}
         for _ in range(repeats):  # backends interleaved: a change of load hits both
-            for be, s in list(setups.items()):
-                try:
-                    t_short, _ = _run_steps(s, n_short, engine[be])
-                    t_long, _ = _run_steps(s, n_short + n_steps, engine[be])
-                except ValueError as exc:   # the compiled steps stopped (_run_steps)
-                    if be != "compiled":
-                        raise
-                    row["compiled_not_applicable"] = str(exc)
-                    del setups[be]
+            for be in list(setups):
+                short = run(be, n_short)
+                long_ = run(be, n_short + n_steps) if short is not None else None
+                if long_ is None:
                     continue
+                t_short, t_long = short[0], long_[0]
                 shorts[be].append(t_short)
                 slopes[be].append((t_long - t_short) / n_steps)
         for be in setups:

@@ -48,10 +48,9 @@ def one_speed_reason(setup, **run_options) -> str | None:
     :func:`compiled_reason`, made before any step."""
     from .batch import batchable
     from .dynamics import run_schedule
-    if setup.bearing_model == "nonlinear":
-        why = batchable(setup.model)
-        if why:
-            return why
+    why = batchable(setup.model, setup.bearing_model)
+    if why:
+        return why
     n_period = run_schedule(setup, run_options.get("record_revolutions"),
                             run_options.get("max_transient_revolutions"),
                             run_options.get("steady_tolerance"))[5]

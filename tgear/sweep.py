@@ -356,7 +356,7 @@ def _sweep_serial(model, speeds, bearing_model, progress, cancel, on_result, opt
     engine = options.pop("batch_engine", "auto")
     if batch > 1:
         from .batch import batchable
-        why = batchable(model) if bearing_model == "nonlinear" else None
+        why = batchable(model, bearing_model)
         if why is None:
             return _sweep_batched(model, speeds, bearing_model, batch, progress, cancel,
                                   on_result, options, store, engine)
