@@ -42,6 +42,9 @@ slice (t, shift, lead, weight), per group (α_0..α_3, β_0..β_3 on 24 local DO
 the 24 local DOF indices, first and end chunk), per chunk (first slice, end
 slice, group), the k_len table, the pitch errors e1 (Z1), e2 (Z2); the header's
 ``n_static`` is its length, where X starts in the work array (out follows X).
+The header also holds the run-out coefficients (a separation a1c cos θ1 + a1s sin θ1
++ a2c cos θ2 + a2s sin θ2 on every point, θ2 = θ1 Z1/Z2) and, for a banded law
+(the ISO square wave), its bands: k_double for ξ ≤ ξ_1 or ξ ≥ ξ_2, k_single between.
 Output row: [F_mesh, Σ f V (n_m), K_M (n_m² if need_K), Δ (n_p), f (n_p),
 k (n_p), chunk partials (29 per chunk), scratch (192), slice sums S0, S1, S2
 (n_s each: Σ_k k ξ^p over the active points of slice j), force per line (n_k),
@@ -66,8 +69,9 @@ still 10 % faster serial), parallel wins from ~3e5 (batches)."""
 _H = {name: i for i, name in enumerate(
     ("n_s", "n_k", "n_m", "n_g", "n_c", "n_tab", "k_min", "z1", "z2", "xi_A", "xi_E", "p_bt",
      "r_b1", "dx", "c1", "l1", "c2", "l2", "ex", "o_slice", "o_group", "o_chunk", "o_tab",
-     "o_e1", "o_e2", "n_static"))}
-HEADER = 32
+     "o_e1", "o_e2", "n_static", "ro1c", "ro1s", "ro2c", "ro2s", "ratio", "banded", "kb1", "kb2",
+     "kd", "ks"))}
+HEADER = 40
 SLICE, GROUP, CHUNK, PART, SCRATCH = 4, 218, 3, 29, 192
 
 _kernel = None
@@ -93,7 +97,10 @@ def pack_static(mesh) -> np.ndarray:
                   n_tab=len(mesh.k_table), k_min=mesh.lines[0], z1=mesh.z1, z2=mesh.z2,
                   xi_A=mesh.xi_A, xi_E=mesh.xi_E, p_bt=mesh.base_pitch, r_b1=mesh.base_radius1,
                   dx=(mesh.xi_E - mesh.xi_A) / (len(mesh.k_table) - 1), c1=c1, l1=l1, c2=c2,
-                  l2=l2, ex=ex)
+                  l2=l2, ex=ex, ratio=mesh.z1 / mesh.z2)
+    values.update(zip(("ro1c", "ro1s", "ro2c", "ro2s"), mesh.runout))
+    if mesh.k_bands:
+        values.update(banded=1.0, **dict(zip(("kb1", "kb2", "kd", "ks"), mesh.k_bands)))
     for name, off in zip(("o_slice", "o_group", "o_chunk", "o_tab", "o_e1", "o_e2"), offsets):
         values[name] = off
     for name, v in values.items():
@@ -297,6 +304,8 @@ def _build(ti):
         xi_A, xi_E, p_bt = w[H["xi_A"]], w[H["xi_E"]], w[H["p_bt"]]
         r_b1, dx = w[H["r_b1"]], w[H["dx"]]
         c1, l1, c2, l2, ex = w[H["c1"]], w[H["l1"]], w[H["c2"]], w[H["l2"]], w[H["ex"]]
+        banded = w[H["banded"]] > 0.5
+        kb1, kb2, kd, ks = w[H["kb1"]], w[H["kb2"]], w[H["kd"]], w[H["ks"]]
         o_slice = ti.cast(w[H["o_slice"]], i32)
         o_group = ti.cast(w[H["o_group"]], i32)
         o_chunk = ti.cast(w[H["o_chunk"]], i32)
@@ -318,7 +327,11 @@ def _build(ti):
             qi = w[o_X + b * n_X + 1 + ti.cast(w[base + 192 + i], i32)]
             for p in ti.static(range(8)):
                 ca[p] += w[base + 24 * p + i] * qi
-        s = r_b1 * w[o_X + b * n_X + 0] / p_bt
+        th = w[o_X + b * n_X + 0]
+        th2 = th * w[H["ratio"]]
+        run = (w[H["ro1c"]] * ti.cos(th) + w[H["ro1s"]] * ti.sin(th)
+               + w[H["ro2c"]] * ti.cos(th2) + w[H["ro2s"]] * ti.sin(th2))
+        s = r_b1 * th / p_bt
         fl = ti.floor(s)
         frac = s - fl
         n0 = ti.cast(fl, i64)
@@ -334,15 +347,18 @@ def _build(ti):
                 xi = xi_A + p_bt * (frac + ti.cast(kl, f64)) - shift
                 d, f, kj = 0.0, 0.0, 0.0
                 if xi >= xi_A and xi <= xi_E:
-                    u = (xi - xi_A) / dx
-                    it = ti.min(ti.cast(ti.floor(u), i32), n_tab - 2)
-                    tt = u - ti.cast(it, f64)
-                    kj = wt * (w[o_tab + it] * (1.0 - tt) + w[o_tab + it + 1] * tt)
+                    if banded:
+                        kj = wt * (kd if (xi <= kb1 or xi >= kb2) else ks)
+                    else:
+                        u = (xi - xi_A) / dx
+                        it = ti.min(ti.cast(ti.floor(u), i32), n_tab - 2)
+                        tt = u - ti.cast(it, f64)
+                        kj = wt * (w[o_tab + it] * (1.0 - tt) + w[o_tab + it + 1] * tt)
                     tooth = n0 - kl
                     i1 = ti.cast(tooth % z1, i32)
                     i2 = ti.cast(tooth % z2, i32)
                     de = (relief(xi, xi_A, xi_E, c1, l1, c2, l2, ex) + lead
-                          + w[o_e1 + i1] + w[o_e2 + i2])
+                          + (w[o_e1 + i1] + w[o_e2 + i2] + run))
                     d = a + xi * bb - de
                     if d > 0.0:
                         f = kj * d

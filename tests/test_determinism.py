@@ -43,11 +43,14 @@ def test_repeated_runs_are_bit_identical(model, taichi_run):
         np.testing.assert_array_equal(again[v].values, taichi_run[v].values, err_msg=v)
 
 
-#: Taichi vs twin, max |difference| / max |value|. The reported results (R, RMS,
-#: journal positions, mesh force) agree to 1e-12 (measured ≤ 2e-13). The film force
-#: is steep in the journal position (its dimensionless stiffness K C / W is
-#: O(10–100)), so the time series of the bearing reactions and their spectra carry
-#: the positions' rounding amplified: measured 2e-12, bound 1e-11.
+#: Taichi vs twin, max |difference| / max |value|. With the position-dependent
+#: (Weber) law the two kernels' point stiffnesses differ by one rounding (the
+#: compiled arithmetic may fuse the table interpolation's products); the steps carry
+#: it through the contact nonlinearity to ~1e-12 in R, the RMS, the journal positions
+#: and the mesh force (measured ≤ 1.9e-12; 2e-13 with a constant law): bound 5e-12.
+#: The film force is steep in the journal position (its dimensionless stiffness
+#: K C / W is O(10–100)), so the time series of the bearing reactions and their
+#: spectra carry the positions' rounding amplified: bound 1e-11.
 TWIN_TOL = {"bearing_reaction": 1e-11, "bearing_spectrum": 1e-11}
 
 
@@ -56,7 +59,7 @@ def test_taichi_and_numpy_twin_kernels_agree_to_1e12(model, taichi_run):
     for v in VARS:
         a, b = taichi_run[v].values, twin[v].values
         scale = np.max(np.abs(a))
-        tol = TWIN_TOL.get(v, 1e-12)
+        tol = TWIN_TOL.get(v, 5e-12)
         assert np.max(np.abs(a - b)) <= tol * scale, (v, np.max(np.abs(a - b)) / scale)
 
 

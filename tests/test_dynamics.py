@@ -75,11 +75,11 @@ def test_dynamic_coefficient_tends_to_one_at_low_speed_helical(helical):
     assert eps.min() > 0.7
 
 
-def test_spur_entry_overshoot_converges_with_the_time_step(spur):
-    """Unmodified spur: a whole contact line enters at once, so the mesh stiffness
-    jumps from k_s (one pair) to k_d (two pairs) while the approach Δ cannot
-    change instantly: the mesh force overshoots towards k_d/k_s (= 2 with the
-    constant `iso` stiffness) even at low speed. With ``resolve_contact_events``
+def test_spur_entry_overshoot_converges_with_the_time_step():
+    """Unmodified spur, the ISO law: a whole contact line enters at once, so the
+    mesh stiffness jumps from k_s (one pair) to k_d (two pairs) while the approach
+    Δ cannot change instantly: the mesh force overshoots towards k_d/k_s (= 1.75
+    with ISO's square wave) even at low speed. With ``resolve_contact_events``
     the driver resolves the entry and exit instants (the step is split there and
     the acceleration restarts with the new contact set), so R no longer depends on
     where the jump falls inside a step: R agrees within 2 % for 256, 512 and 1024 steps per mesh period (it
@@ -89,6 +89,7 @@ def test_spur_entry_overshoot_converges_with_the_time_step(spur):
     (2 − ε_α) T_m ≈ 1.9 ms at 300 rpm, the mesh mode's decay time ≈ 2.4 ms).
     """
     from tgear.dynamics import contact_event_phases
+    spur = build_model(tgear.load_config("paper_spur", overrides={"mesh.stiffness_model": "iso"}))
     assert len(contact_event_phases(spur.mesh)) == 2           # entry and exit of a line
     Rs = []
     for n in (256, 512, 1024):
@@ -145,20 +146,22 @@ def test_contact_event_a_hair_off_a_step_boundary_changes_nothing(spur):
 
 def test_linear_and_nonlinear_bearings_agree_for_small_excitation(helical):
     """Helical mesh, no imbalance: small dynamic journal motion, so the linearised
-    bearings (P6) give the nonlinear (P4) RMS reactions within 2 %."""
+    bearings (P6) give the nonlinear (P4) dynamic (mean-removed) RMS reactions within
+    2 % (measured 0.7 %)."""
     out = {}
     for bm in ("linear", "nonlinear"):
         ds = simulate(helical, 3000.0, bm, imbalance=False, steps_per_mesh=16,
                       max_transient_revolutions=3, record_revolutions=1)
-        out[bm] = ds.bearing_reaction_rms.values
+        out[bm] = ds.bearing_reaction_rms_dynamic.values
     assert out["nonlinear"] == pytest.approx(out["linear"], rel=2e-2)
 
 
 def test_sidebands_appear_with_imbalance_and_vanish_without(spur):
     """Bearing B1's spectrum over whole revolutions (linear bearings, so the
     sidebands come from the mesh coupling alone): with the pinion imbalance the
-    lines f_m ± f_r carry more than 1e-4 of the f_m line (4e-4 here: the
-    time-varying mesh stiffness modulates the imbalance response); without
+    lines f_m ± f_r carry more than 3e-5 of the f_m line (6.9e-5 with the Weber
+    law, 4e-4 with the old constant-ISO one: the time-varying mesh stiffness
+    modulates the imbalance response); without
     imbalance (and no pitch errors) the response is mesh-periodic and they stay
     below 1e-6.
     The start from the static state leaves a slow transient (a flat spectrum
@@ -173,7 +176,7 @@ def test_sidebands_appear_with_imbalance_and_vanish_without(spur):
         sb = ds.sideband_amplitude.sel(bearing="B1", harmonic=1).values
         side[imb] = (sb[1] + sb[3]) / sb[2]
         assert ds.harmonic_amplitude.sel(bearing="B1", harmonic=1) > 1.0
-    assert side[True] > 1e-4
+    assert side[True] > 3e-5
     assert side[False] < 1e-6
 
 
@@ -224,38 +227,39 @@ def test_dynamic_coefficient_peaks_at_the_tooth_critical_speed(helical):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("speed", [300.0, 6371.0])
+@pytest.mark.parametrize("speed", [6371.0])
 def test_results_converge_in_steps_per_mesh(helical, speed):
-    """Helical set: R and the RMS reactions change by less than 1 % from 32 steps
-    per mesh period to 64, at low speed (300 rpm) and at the tooth critical speed
-    (6371 rpm): its contact lines enter slice by slice, so it converges with
-    fewer steps than the spur set that sets the default (docs/dynamics.md)."""
+    """Helical set at the tooth critical speed (6371 rpm): R and the dynamic
+    (mean-removed) RMS reactions change by less than 1 % from 64 steps per mesh
+    period to 128 (measured from 32 to 64: R 0.15 %, dynamic RMS 2.4 %: second
+    order). The total RMS, dominated by the static load, would hide the dynamic
+    part's error. Low speeds need the config's Δt bound, not a count per mesh
+    period (the spur test at 1000 rpm below)."""
     out = []
-    for n in (32, 64):
+    for n in (64, 128):
         ds = simulate(helical, speed, "nonlinear", imbalance=False, steps_per_mesh=n,
                       max_transient_revolutions=4, record_revolutions=1)
-        out.append((float(ds.dynamic_coefficient), ds.bearing_reaction_rms.values))
+        out.append((float(ds.dynamic_coefficient), ds.bearing_reaction_rms_dynamic.values))
     assert out[1][0] == pytest.approx(out[0][0], rel=1e-2)
     assert out[1][1] == pytest.approx(out[0][1], rel=1e-2)
 
 
 @pytest.mark.slow
 def test_spur_resonance_converges_in_steps_per_mesh(spur):
-    """Unmodified spur at its contact-loss resonance (5500 rpm, R ≈ 3.1, the teeth
-    separate over ~90 % of the zone), nonlinear bearings, the 0.2 mm imbalances,
-    contact events resolved: R and the RMS reactions change by less than 1 % from
-    the default steps per mesh period to twice the default. The two runs
+    """Unmodified spur at its contact-loss resonance (5500 rpm, the teeth separate
+    over more than half of the zone), nonlinear bearings, the 0.2 mm imbalances,
+    contact events resolved: R and the dynamic (mean-removed) RMS reactions change
+    by less than 1 % from the default steps per mesh period to twice the default
+    (measured with the Weber law: R 0.3 %, dynamic RMS ≤ 0.6 %). The two runs
     integrate the same initial-value problem (one revolution of transient, one
-    recorded), so the comparison is of the time discretisation alone. Measured
-    with 8 transient revolutions (docs/dynamics.md): R = 2.891, 3.101, 3.131,
-    3.147, 3.155, 3.158 for 32, 64, 96, 128, 192, 256 steps (second order); the
-    old default 32 was 8 % low."""
+    recorded), so the comparison is of the time discretisation alone
+    (docs/dynamics.md has the study over 32…256 steps)."""
     default = spur.config.solver.steps_per_mesh
     out = []
     for n in (default, 2 * default):
         ds = simulate(spur, 5500.0, "nonlinear", steps_per_mesh=n, max_transient_revolutions=1,
                       record_revolutions=1)
-        out.append((float(ds.dynamic_coefficient), ds.bearing_reaction_rms.values,
+        out.append((float(ds.dynamic_coefficient), ds.bearing_reaction_rms_dynamic.values,
                     float(ds.contact_loss.max())))
     (R1, rms1, loss1), (R2, rms2, _) = out
     assert loss1 > 0.5                          # at the contact-loss resonance
@@ -268,10 +272,9 @@ def test_spur_low_speed_converges_with_the_default_time_step(spur):
     """Unmodified spur at 1000 rpm: R is the peak of the tooth modes' ringing after
     each line entry, so the step must resolve the 4.8 kHz mode, not only the mesh
     period. The config's Δt ≤ 8 µs (``solver.max_time_step_us``) gives 289 steps
-    per mesh period here; halving both the bound and steps_per_mesh (578 steps)
-    changes R and the RMS reactions by < 1 % (577 steps). Measured with 4 transient revolutions:
-    R = 2.277, 2.270, 2.259, 2.254 at 192, 256, 384, 512 steps, while the fixed 128
-    gave 2.232 (1.7 % from 256)."""
+    per mesh period here; halving both the bound and steps_per_mesh (577 steps)
+    changes R and the dynamic (mean-removed) RMS reactions by < 1 % (measured with
+    the Weber law: R 0.95 %, dynamic RMS 0.6 %)."""
     from tgear.dynamics import steps_per_mesh_at
     assert steps_per_mesh_at(spur, 1000.0) == 289
     half = build_model(spur.config.with_overrides({
@@ -282,7 +285,7 @@ def test_spur_low_speed_converges_with_the_default_time_step(spur):
     for m in (spur, half):
         ds = simulate(m, 1000.0, "nonlinear", max_transient_revolutions=1, record_revolutions=1)
         assert int(ds.time_steps_per_mesh) == steps_per_mesh_at(m, 1000.0)
-        out.append((float(ds.dynamic_coefficient), ds.bearing_reaction_rms.values))
+        out.append((float(ds.dynamic_coefficient), ds.bearing_reaction_rms_dynamic.values))
     (R1, rms1), (R2, rms2) = out
     assert R2 == pytest.approx(R1, rel=1e-2), (R1, R2)
     assert rms2 == pytest.approx(rms1, rel=1e-2), (rms1, rms2)

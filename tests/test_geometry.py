@@ -155,13 +155,14 @@ def test_iso_example_contact_ratio_explained_by_rounded_tip_diameters():
 
 
 def test_iso_si_attributes_and_default_factors():
-    """SI = N/(mm·µm) × 1e9; properties use C_M = 0.8, C_R = C_B = 1 (exactly)."""
+    """SI = N/(mm·µm) × 1e9; properties use C_M = 0.8, C_R = 1 and the pair's basic-rack
+    C_B (0.975 for h_fP = 1.25 m_n, α_n = 20°) (exactly)."""
     g = paper_spur()
     table = g.iso_stiffness_table()
     assert g.iso_cprime == pytest.approx(table["cprime"] * N_PER_MM_UM, rel=REL)
     assert g.iso_cgamma_alpha == pytest.approx(table["cgamma_alpha"] * N_PER_MM_UM, rel=REL)
     assert g.iso_cprime_th == pytest.approx(iso_cprime_th(*g.virtual_teeth, 0, 0) * 1e9, rel=REL)
-    assert g.iso_cprime == pytest.approx(0.8 * g.iso_cprime_th, rel=REL)  # cos 0 = 1
+    assert g.iso_cprime == pytest.approx(0.8 * 0.975 * g.iso_cprime_th, rel=REL)  # cos 0 = 1
     assert g.iso_cgamma_alpha == pytest.approx(
         g.iso_cprime * (0.75 * g.contact_ratio_profile + 0.25), rel=REL)
     low = g.iso_stiffness(line_load=5e4)  # 50 N/mm < 100 N/mm

@@ -87,7 +87,7 @@ def test_spur_share_of_double_contact_is_eps_alpha_minus_one(spur_model):
 def test_iso_mean_mesh_stiffness_equals_c_gamma_alpha_b(name):
     """Mean over a period of Σ k_kj = c_γα b, ISO 6336-1 (1e-9 relative; exact integration),
     with b the total common toothed width (both halves of a double-helical gear)."""
-    cfg = load_config(name)
+    cfg = load_config(name, overrides={"mesh.stiffness_model": "iso"})
     mesh = build_mesh(cfg)
     m = cfg.mesh
     b = min(cfg.gear.face_width_pinion, cfg.gear.face_width_gear)
@@ -366,8 +366,9 @@ def test_load_distribution_under_helix_slope_deviation(regime):
     full contact w_max = F/b + k f/2. Loaded length within Δη, w_max within k f Δη/b,
     Σ f = F (1e-9), points with Δ ≤ 0 carry nothing."""
     f_hb = 20e-6
-    cfg = load_config("paper_spur", overrides={"mesh.helix_slope_deviation_um": 20.0})
-    mesh = build_mesh(cfg)
+    cfg = load_config("paper_spur", overrides={"mesh.helix_slope_deviation_um": 20.0,
+                                               "mesh.stiffness_model": "iso"})
+    mesh = _constant_law(build_mesh(cfg))
     b, k = mesh.pair.face_width, mesh.k_table[0]
     F = k * f_hb * (0.5 * b) ** 2 / (2 * b) if regime == "partial" else k * b * f_hb
     theta = spur_single_contact_angle(mesh)
@@ -390,11 +391,21 @@ def test_load_distribution_under_helix_slope_deviation(regime):
     assert np.all(st.force[0][lost] == 0.0)
 
 
-def long_relief_config(model_name, load_torque, amount=None):
+def _constant_law(mesh):
+    """``mesh`` with a constant k_len (the mean of its table): a Winkler foundation, for
+    the closed forms of constant stiffness."""
+    import dataclasses
+    return dataclasses.replace(mesh, k_table=np.full_like(mesh.k_table, mesh.k_table.mean()),
+                               k_bands=(), _cache={})
+
+
+def long_relief_config(model_name, load_torque, amount=None, constant=False):
     """Spur with the classic long linear tip relief on both gears: extent (ε_α − 1) p_bt
-    from each tip, amount = the single-pair deflection at the design load (computed)."""
+    from each tip, amount = the single-pair deflection at the design load (computed).
+    ``constant``: both meshes with a constant k_len (:func:`_constant_law`)."""
     base = load_config("paper_spur", overrides={"mesh.stiffness_model": model_name})
-    mesh = build_mesh(base)
+    law = _constant_law if constant else (lambda m: m)
+    mesh = law(build_mesh(base))
     theta = period_angles(mesh, 96)
     res = quasi_static_te(mesh, load_torque, theta)
     if amount is None:
@@ -404,14 +415,14 @@ def long_relief_config(model_name, load_torque, amount=None):
             "mesh.tip_relief_gear_um": amount * 1e6,
             "mesh.tip_relief_length_pinion_mm": extent * 1e3,
             "mesh.tip_relief_length_gear_mm": extent * 1e3}
-    return build_mesh(load_config("paper_spur", overrides=over)), mesh, theta
+    return law(build_mesh(load_config("paper_spur", overrides=over))), mesh, theta
 
 
 def test_tip_relief_iso_spur_cancels_te_at_design_load():
     """Constant k_len: unmodified ptp TE = F/(2 k b) (closed form, 1e-9); with the long
     linear relief designed for 255 N·m the TE is flat at that load (< 1e-6 of the
     unmodified ptp) and not at 0.5× or 1.5× (≥ 0.4 of the unmodified ptp, measured 0.5)."""
-    relieved, plain, theta = long_relief_config("iso", 255.0)
+    relieved, plain, theta = long_relief_config("iso", 255.0, constant=True)
     F = 255.0 / plain.base_radius1
     ptp0 = quasi_static_te(plain, 255.0, theta).peak_to_peak
     assert ptp0 == pytest.approx(F / (2 * plain.k_table[0] * plain.pair.face_width), rel=1e-9)

@@ -82,12 +82,13 @@ def test_tooth_critical_speeds_formula():
 
 
 def test_paper_model_modes(spur):
+    """Structure of the paper model's modal result: one rigid mode (the free drive
+    line's rotation), energy shares in [0, 1], critical speeds sorted by share;
+    the tooth mode itself is checked against its closed form below."""
     res = modal(spur, SPEED)
     f = res.frequencies_hz
     assert np.sum(f == 0.0) == 1          # the free torsional rigid mode
     assert np.all(res.mesh_energy_share >= -1e-9) and np.all(res.mesh_energy_share <= 1 + 1e-9)
-    top = np.argmax(res.mesh_energy_share)
-    assert 1000 < f[top] < 10000           # the mesh modes of a gear stage: kHz
     assert len(res.critical_speeds_rpm) and np.all(np.diff([r[4] for r in res.critical_speeds]) <= 0)
     # mesh stiffness removed: no mesh energy anywhere
     lin = linear_system(spur, SPEED, mesh_scale=0.0, static=res_static(spur))
@@ -165,3 +166,74 @@ def test_negative_damping_ratio_is_refused():
             modal_damping_matrix(M, K, bad)
     C = modal_damping_matrix(M, K, 0.05)
     np.testing.assert_allclose(np.diag(C), 2 * 0.05 * np.array([1.0, 2.0, 3.0]), rtol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["paper_spur", "paper_helical"])
+def test_tooth_mesh_mode_two_inertia_closed_form(name):
+    """Stiff supports: shafts 1e4 × stiffer (E), journals and thrust held by 1e15 N/m, the ISO
+    law (whose stiffness does not depend on E). The mode with the largest mesh
+    energy is the two-inertia torsional mode ω² = k̄ cos²β_b (r_b1²/J1 + r_b2²/J2),
+    J the rotors' polar inertias from the model's own mass matrix, k̄ the exact mean
+    mesh stiffness along the normal (ISO: c_γα b): within 0.5 %."""
+    import dataclasses
+    cfg = tgear.load_config(name, overrides={"material.youngs_modulus_MPa": 2.1e9,
+                                             "mesh.stiffness_model": "iso",
+                                             "couplings.thrust_stiffness_N_m": 1e15})
+    model = build_model(cfg)
+    lin = linear_system(model, SPEED)
+    Kb = lin.K_bearing.copy()
+    for d in model.bearing_dofs.ravel():
+        Kb[d, d] += 1e15
+    held = dataclasses.replace(lin, K_bearing=Kb)
+    f, phi = undamped_modes(held.M, held.K_conservative)
+    from tgear.modal import mesh_energy_share
+    share = mesh_energy_share(phi, held.K_mesh, held.K_conservative)
+    share[f == 0.0] = 0.0
+    pair = model.gear_pair
+    J = []
+    for sh in SHAFTS:
+        r = np.zeros(model.n_dof)
+        o, n = model.offsets[sh], model.shafts[sh].n_nodes
+        r[o + 5: o + 6 * n: 6] = 1.0
+        J.append(r @ (model.M @ r))
+    k_bar = model.mesh.mean_stiffness()
+    assert k_bar == pytest.approx(pair.iso_stiffness().cgamma_alpha * pair.face_width, rel=1e-9)
+    cb = np.cos(pair.base_helix_angle)
+    w2 = k_bar * cb ** 2 * (pair.base_radius1 ** 2 / J[0] + pair.base_radius2 ** 2 / J[1])
+    assert f[np.argmax(share)] == pytest.approx(np.sqrt(w2) / (2 * np.pi), rel=5e-3)
+
+
+def _short_bearing_onset(b, eps_target, omega=500.0):
+    """Lund's threshold quantities (K_eq, ω_s²) of a rigid rotor on the short bearing
+    ``b`` (its coefficients from the kernel's equilibrium) at eccentricity ratio
+    ε = ``eps_target``: the load is found by bisection on ε(W)."""
+    lo, hi = 1e-3, 1e7
+    for _ in range(200):
+        W = np.sqrt(lo * hi)
+        eq = b.equilibrium(np.array([0.0, -W]), omega)
+        lo, hi = (W, hi) if eq.eccentricity_ratio < eps_target else (lo, W)
+    eq = b.equilibrium(np.array([0.0, -np.sqrt(lo * hi)]), omega)
+    return lund_threshold(eq.K, eq.C, 1.0), eq
+
+
+def test_short_bearing_rigid_rotor_published_threshold():
+    """The rigid rotor on short (Ocvirk) bearings is stable at every speed above
+    ε = 0.756, and its whirl ratio tends to 1/2 as ε → 0 (Lund, "The stability of
+    an elastic rotor in journal bearings with flexible, damped supports", J. Appl.
+    Mech. 32 (1965); Childs, *Turbomachinery Rotordynamics*, 1993, §3: the
+    short-bearing onset curve ends at ε ≈ 0.756). With the film coefficients of
+    our kernel, ω_s² (the whirl frequency squared at onset) changes sign at
+    ε = 0.756 ± 0.003, and ω_s/Ω at ε = 0.01 is 0.5 within 1 %."""
+    b = ShortBearing(0.07, 0.035, 75e-6, 0.01, "B")
+
+    def ws2(eps):
+        (_, w2), _ = _short_bearing_onset(b, eps)
+        return w2
+    assert ws2(0.70) > 0 and ws2(0.80) < 0
+    lo, hi = 0.70, 0.80
+    for _ in range(30):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if ws2(mid) > 0 else (lo, mid)
+    assert 0.5 * (lo + hi) == pytest.approx(0.756, abs=3e-3)
+    (_, w2), eq = _short_bearing_onset(b, 0.01, omega=500.0)
+    assert np.sqrt(w2) / 500.0 == pytest.approx(0.5, rel=1e-2)

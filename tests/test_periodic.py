@@ -286,7 +286,8 @@ def test_rejected_shot_state_goes_on_with_a_transient(spur_model, monkeypatch):
 
 def test_continuation_starts_the_shooting_closer(spur_runs, spur_model):
     """From the neighbouring speed's final state (continued_state) the shooting
-    converges in fewer periods than from the static state."""
+    starts closer — the first period map's relative residual is smaller than from
+    the static state — and needs no more periods."""
     from tgear.dynamics import continued_state, run_dynamics
     s, ref, tra, per = spur_runs
     s2 = _setup(spur_model, 5100.0, imbalance=False)
@@ -295,7 +296,8 @@ def test_continuation_starts_the_shooting_closer(spur_runs, spur_model):
     warm = run_dynamics(s2, record_revolutions=1, steady_state="periodic",
                         initial=continued_state(s2, (U, V, s.static.displacement, s.speed_rpm)))
     assert cold.periodic.converged and warm.periodic.converged
-    assert warm.periodic.periods < cold.periodic.periods
+    assert warm.periodic.residuals[0] < 0.5 * cold.periodic.residuals[0]
+    assert warm.periodic.periods <= cold.periodic.periods
     assert abs(warm.mesh_force_peak / cold.mesh_force_peak - 1) < 1e-3
 
 

@@ -21,7 +21,9 @@ def spur():
 
 
 def _rms(traj, n):
-    return np.sqrt(np.mean(np.sum(traj.bearing_force[-n:] ** 2, -1), 0))
+    """RMS of the dynamic (mean-removed) bearing reactions over the last n steps."""
+    f = traj.bearing_force[-n:]
+    return np.sqrt(np.mean(np.sum((f - f.mean(axis=0)) ** 2, -1), 0))
 
 
 def test_reduced_R_and_rms_converge_to_full_model(spur):
@@ -39,6 +41,7 @@ def test_reduced_R_and_rms_converge_to_full_model(spur):
                                            reduction_cutoff_hz=cut), **RUN)
         eR = abs(traj.mesh_force_peak / full.mesh_force_peak - 1)
         eS = float(np.max(np.abs(_rms(traj, 5 * n) / _rms(full, 5 * n) - 1)))
+        print("reduced", cut, eR, eS)
         assert eR < bound and eS < bound, (cut, eR, eS)
         errs.append(max(eR, eS))
     assert errs[1] < errs[0]

@@ -160,7 +160,9 @@ def test_rigid_te_reduces_to_mesh_only_and_flexible_adds_beam_deflection():
     from tgear.mesh import quasi_static_te
     from tgear.shaft import Material, Section, cowper_shear_coefficient
 
-    stiff_film = {**NO_GRAVITY_NO_COUPLINGS, "bearing.viscosity_Pa_s": 1000.0}
+    # the ISO law: its stiffness does not scale with E (Weber's would)
+    stiff_film = {**NO_GRAVITY_NO_COUPLINGS, "bearing.viscosity_Pa_s": 1000.0,
+                  "mesh.stiffness_model": "iso"}
     rigid = build_model(tgear.load_config("paper_spur", overrides={
         **stiff_film, "material.youngs_modulus_MPa": 2.1e9}))
     flex = build_model(tgear.load_config("paper_spur", overrides=stiff_film))

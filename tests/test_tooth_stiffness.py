@@ -94,7 +94,7 @@ def test_pem_root_segment_is_a_constant_thickness_cantilever():
 
 
 def test_pem_symmetric_pair_and_table():
-    """Equal gears: k_pw(ξ) symmetric about the pitch point (1e-12); the kernels' 129-point
+    """Equal gears: k_pw(ξ) symmetric about the pitch point (1e-12); the kernels' 1025-point
     table interpolates the law to 2e-4 relative."""
     pair = GearPair(30, 30, 3e-3, 20.0, 0.02)
     xi = np.linspace(pair.xi_A, pair.xi_E, 51)

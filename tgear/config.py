@@ -46,7 +46,7 @@ REQUIRED = object()
 UNITS = {
     "mm": 1e-3, "um": 1e-6, "us": 1e-6, "m": 1.0, "deg": 1.0, "MPa": 1e6, "GPa": 1e9,
     "kg_m3": 1.0, "N_m": 1.0, "Nm": 1.0, "kg": 1.0, "kg_m2": 1.0, "Pa_s": 1.0,
-    "rpm": 1.0, "m_s2": 1.0, "": 1.0, "N": 1.0, "kHz": 1e3,
+    "rpm": 1.0, "m_s2": 1.0, "": 1.0, "N": 1.0, "kHz": 1e3, "mm_s": 1e-3,
 }
 
 
@@ -108,12 +108,24 @@ SCHEMA: dict[str, tuple[Key, ...]] = {
           doc="single helical/spur mesh, or two half-meshes of opposite hand"),
         K("double_helical_gap_mm", unit="mm", default=0.0, lo=0.0,
           doc="axial gap between the two halves of a double-helical gear"),
+        K("runout_pinion_um", unit="um", default=0.0, lo=0.0, hi=1000.0,
+          doc="geometric eccentricity e of the pinion teeth about the pinion axis (half "
+              "the radial run-out F_r of ISO 1328-2): a separation −e cos β_b sin(θ1 + "
+              "φ1 + α_t) on every contact point, once per pinion revolution"),
+        K("runout_gear_um", unit="um", default=0.0, lo=0.0, hi=1000.0,
+          doc="geometric eccentricity e of the gear teeth about the gear axis: a "
+              "separation e cos β_b sin(−θ2 + φ2 + α_t), once per gear revolution"),
+        K("runout_phase_pinion_deg", unit="deg", default=0.0,
+          doc="angle φ1 of the pinion's eccentricity at θ1 = 0, from +x"),
+        K("runout_phase_gear_deg", unit="deg", default=0.0,
+          doc="angle φ2 of the gear's eccentricity at θ1 = 0, from +x"),
     ),
     "mesh": (
         K("stiffness_model", kind=str, default="iso",
           choices=("iso", "potential_energy", "weber"),
-          doc="elemental stiffness per unit contact length: ISO 6336-1 constant "
-              "c_γα cos β_b/ε_α, or position-dependent tooth-pair stiffness applied slice "
+          doc="elemental stiffness per unit contact length: 'iso' (ISO 6336-1 method B: "
+              "c′ per pair in single contact, 0.875 c′ in double contact, mean c_γα), or "
+              "position-dependent tooth-pair stiffness applied slice "
               "by slice: 'potential_energy' (Yang & Lin / Tian, Sainsot 2004 foundation) or "
               "'weber' (the paper's model: Weber-Banaschek tooth and foundation, Weber "
               "line contact at the nominal load F_bt/b)"),
@@ -135,7 +147,9 @@ SCHEMA: dict[str, tuple[Key, ...]] = {
               "foundation (wide faces, Cornell 1981); false: E (plane stress)"),
         K("iso_CM", default=0.8, lo=0.1, hi=1.5, doc="ISO 6336-1 C_M correction"),
         K("iso_CR", default=1.0, lo=0.1, hi=1.5, doc="ISO 6336-1 C_R gear-blank factor"),
-        K("iso_CB", default=1.0, lo=0.1, hi=1.5, doc="ISO 6336-1 C_B basic-rack factor"),
+        K("iso_CB", default=None, lo=0.1, hi=1.5,
+          doc="ISO 6336-1 C_B basic-rack factor (default: from the basic rack, "
+              "[1 + 0.5 (1.2 − h_fP/m_n)] [1 − 0.02 (20° − α_Pn)], 0.975 for h_fP = 1.25 m_n)"),
         K("tip_relief_pinion_um", unit="um", default=0.0, lo=0.0,
           doc="pinion tip relief amount at the pinion tip (ξ_E), along the tooth normal"),
         K("tip_relief_gear_um", unit="um", default=0.0, lo=0.0,
@@ -215,10 +229,22 @@ SCHEMA: dict[str, tuple[Key, ...]] = {
           doc="pinion speed for single runs (5013.38 rpm = 525 rad/s)"),
         K("gravity_m_s2", unit="m_s2", kind="vec3", default=(0.0, -9.81, 0.0),
           doc="gravity vector in the global frame (x: O1→O2)"),
-        K("imbalance_pinion_mm", unit="mm", default=0.0, lo=0.0,
-          doc="mass-centre eccentricity of the pinion body"),
-        K("imbalance_gear_mm", unit="mm", default=0.0, lo=0.0,
-          doc="mass-centre eccentricity of the gear body"),
+        K("imbalance_pinion_mm", unit="mm", default=0.0, lo=0.0, hi=1000.0,
+          doc="mass-centre eccentricity e of the pinion (of its body, or of the whole "
+              "rotor: imbalance_mass); force m e Ω²"),
+        K("imbalance_gear_mm", unit="mm", default=0.0, lo=0.0, hi=1000.0,
+          doc="mass-centre eccentricity e of the gear (of its body, or of the whole "
+              "rotor: imbalance_mass); force m e Ω²"),
+        K("imbalance_mass", kind=str, default="body", choices=("body", "rotor"),
+          doc="which mass m the eccentricity e offsets: 'body' the gear body (its shaft "
+              "segments across the face and the lumped body), 'rotor' the whole rotating "
+              "assembly (body plus shaft); the force acts at the body centre"),
+        K("balance_grade_pinion_mm_s", unit="mm_s", default=None, lo=0.0, hi=4000.0,
+          doc="ISO 21940-11 balance quality grade G of the pinion (e Ω in mm/s, e.g. 2.5 "
+              "for G 2.5): e = G/Ω1 at operating.speed_rpm, instead of imbalance_pinion_mm"),
+        K("balance_grade_gear_mm_s", unit="mm_s", default=None, lo=0.0, hi=4000.0,
+          doc="ISO 21940-11 balance quality grade G of the gear: e = G/Ω2 at the gear speed "
+              "of operating.speed_rpm, instead of imbalance_gear_mm"),
         K("imbalance_phase_pinion_deg", unit="deg", default=0.0,
           doc="angle of the pinion imbalance at t = 0, from +x"),
         K("imbalance_phase_gear_deg", unit="deg", default=0.0,
@@ -687,10 +713,27 @@ def _check_consistency(v: dict, bearings: list[dict]) -> None:
     bp = c["brake_position"]
     if bp is not None and bp > v["gear_shaft"]["length"]:
         raise ConfigError(f"couplings.brake_position_mm = {bp * 1e3:g}: outside the gear shaft")
+    _balance_grades(v)
     sw = v["sweep"]
     if sw["speed_max"] < sw["speed_min"]:
         raise ConfigError(f"sweep.speed_max_rpm = {sw['speed_max']:g}: must be >= "
                           f"speed_min_rpm = {sw['speed_min']:g}")
+
+
+def _balance_grades(v: dict) -> None:
+    """A balance grade G gives the eccentricity e = G/Ω at the operating speed
+    (ISO 21940-11:2016, eq. (1): e_per Ω = G); the gear turns at Ω1 Z1/Z2."""
+    op, g = v["operating"], v["gear"]
+    omega1 = op["speed"] * math.pi / 30.0
+    for who, omega in (("pinion", omega1), ("gear", omega1 * g["teeth_pinion"] / g["teeth_gear"])):
+        grade = op[f"balance_grade_{who}"]
+        if grade is None:
+            continue
+        if op[f"imbalance_{who}"] > 0.0:
+            raise ConfigError(f"operating.balance_grade_{who}_mm_s = {grade * 1e3:g} and "
+                              f"operating.imbalance_{who}_mm = {op[f'imbalance_{who}'] * 1e3:g}: "
+                              "give one of them (the grade sets e = G/Ω)")
+        op[f"imbalance_{who}"] = grade / omega
 
 
 def schema_markdown() -> str:

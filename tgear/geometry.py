@@ -521,7 +521,7 @@ class GearPair:
         """C_B of this pair's own rack (h_fP = dedendum_coef m_n, α_Pn = α_n)."""
         return iso_basic_rack_factor(self.dedendum_coef, self.pressure_angle_deg)
 
-    def iso_stiffness(self, CM: float = 0.8, CR: float = 1.0, CB: float = 1.0,
+    def iso_stiffness(self, CM: float = 0.8, CR: float = 1.0, CB: float | None = None,
                       line_load: float | None = None) -> IsoStiffness:
         """ISO 6336-1:2019 method B stiffnesses (SI, N/m²), clause 9.
 
@@ -529,13 +529,14 @@ class GearPair:
         (eq. 93); c_γβ = 0.85 c_γα (eq. 94); c′_th from the virtual tooth numbers.
         C_M = 0.8 is ISO's measured/theoretical correction, C_R the gear blank
         factor (:func:`iso_gear_blank_factor`, 1 for solid discs), C_B the basic
-        rack factor (:func:`iso_basic_rack_factor`; see also the property
-        :attr:`iso_basic_rack_factor`). ``line_load`` = F_t K_A / b in N/m: below
+        rack factor (:func:`iso_basic_rack_factor`; None: the property
+        :attr:`iso_basic_rack_factor`, this pair's own rack). ``line_load`` = F_t K_A / b in N/m: below
         1e5 N/m (100 N/mm) c′ is multiplied by (line_load/1e5)^0.25 as ISO
         prescribes; None means ≥ 100 N/mm. ISO also allows c_γα to be up to 10 %
         lower for spur gears with ε_α < 1.2; that is not applied here.
         """
         self._warn_iso_range()
+        CB = self.iso_basic_rack_factor if CB is None else CB
         cth = iso_cprime_th(*self.virtual_teeth, self.x1, self.x2) * N_PER_MM_UM
         load = 1.0 if line_load is None or line_load >= 1e5 else (line_load / 1e5) ** 0.25
         cp = cth * CM * CR * CB * math.cos(self.helix_angle) * load
@@ -547,12 +548,12 @@ class GearPair:
             warnings.warn(f"ISO 6336-1 q' series: x1 + x2 = {self.x1 + self.x2} outside "
                           "[-0.5, 2]", GeometryWarning, stacklevel=3)
 
-    def iso_stiffness_table(self, CM: float = 0.8, CR: float = 1.0, CB: float = 1.0,
+    def iso_stiffness_table(self, CM: float = 0.8, CR: float = 1.0, CB: float | None = None,
                             line_load: float | None = None) -> dict[str, float]:
         """:meth:`iso_stiffness` in N/(mm·µm), plus ε_α and the factors used."""
         s = self.iso_stiffness(CM, CR, CB, line_load)
         return {**s.table(), "eps_alpha": self.contact_ratio_profile,
-                "CM": CM, "CR": CR, "CB": CB, "load_factor": s.load_factor}
+                "CM": CM, "CR": CR, "CB": s.CB, "load_factor": s.load_factor}
 
     @property
     def iso_cprime_th(self) -> float:
@@ -561,12 +562,12 @@ class GearPair:
 
     @property
     def iso_cprime(self) -> float:
-        """c′ with C_M = 0.8, C_R = C_B = 1 (N/m²); see :meth:`iso_stiffness`."""
+        """c′ with C_M = 0.8, C_R = 1 and the pair's C_B (N/m²); see :meth:`iso_stiffness`."""
         return self.iso_stiffness().cprime
 
     @property
     def iso_cgamma_alpha(self) -> float:
-        """c_γα with C_M = 0.8, C_R = C_B = 1 (N/m²); see :meth:`iso_stiffness`."""
+        """c_γα with C_M = 0.8, C_R = 1 and the pair's C_B (N/m²); see :meth:`iso_stiffness`."""
         return self.iso_stiffness().cgamma_alpha
 
     @property

@@ -67,11 +67,12 @@ class LinearSystem:
 
 def mean_mesh_stiffness(model, static, backend="numpy") -> np.ndarray:
     """K̄_M (n_dof, n_dof): the mesh tangent at the static displacement, averaged
-    over the pinion positions of the static solution (one mesh period)."""
+    exactly over one mesh period (:meth:`tgear.mesh.GearMesh.mean_tangent`: the
+    contact lines sweep the path uniformly, so the mean is an integral along
+    the path). ``backend`` is accepted for the callers' symmetry; the mean is
+    computed in NumPy."""
     mesh = model.mesh
-    theta = np.asarray(static.theta1, dtype=float)
-    q = np.repeat(static.displacement[mesh.dofs][None], len(theta), axis=0)
-    Km = mesh.evaluate(q, theta, backend=backend).K.mean(axis=0)
+    Km = mesh.mean_tangent(static.displacement[mesh.dofs])
     K = np.zeros((model.n_dof, model.n_dof))
     K[np.ix_(mesh.dofs, mesh.dofs)] = Km
     return K

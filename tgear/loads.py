@@ -75,9 +75,12 @@ class Imbalance:
     """Rotating imbalance forces m e Ω² at the body-centre nodes.
 
     The pinion turns +Ω1 about +z, its imbalance at angle φ1 + Ω1 t; the gear
-    turns Ω2 = Ω1 Z1/Z2 about −z, its imbalance at φ2 − Ω2 t. m is the body
-    mass (shaft segments across the face plus the lumped body). Built once per
-    speed; :meth:`add_to` adds the forces at time t (the hot path).
+    turns Ω2 = Ω1 Z1/Z2 about −z, its imbalance at φ2 − Ω2 t. m is
+    :meth:`tgear.model.Model.imbalance_mass`: the body mass (shaft segments
+    across the face plus the lumped body) or the whole rotor's; the force acts
+    at the body centre (for a rotor, its resultant; the paper's bodies sit
+    midway between the bearings). Built once per speed; :meth:`add_to` adds
+    the forces at time t (the hot path).
     """
 
     def __init__(self, model: Model, omega1: float):
@@ -89,7 +92,7 @@ class Imbalance:
                                     -omega1 * pair.z1 / pair.z2)):
             if e > 0.0:
                 node = body_center_node(model, shaft)
-                rows.append((node, node + 1, model.body_mass(shaft) * e * w * w,
+                rows.append((node, node + 1, model.imbalance_mass(shaft) * e * w * w,
                              np.radians(phase), w))
         self.rows = rows   # (DOF of F_x, DOF of F_y, m e Ω², phase at t = 0, Ω)
 

@@ -52,13 +52,13 @@ import numpy as np
 
 from .geometry import GearPair
 from .modifications import SHAPE_EXPONENT, lead_modification, pitch_error_arrays, tip_relief
-from .tooth_stiffness import k_len_table
+from .tooth_stiffness import iso_bands, k_len_table
 
 __all__ = ["GearMesh", "MeshState", "HalfMesh", "ContactSolution", "QuasiStaticTE",
-           "build_mesh", "solve_contact", "quasi_static_te", "BACKENDS", "half_meshes"]
+           "build_mesh", "runout_coefficients", "solve_contact", "quasi_static_te", "BACKENDS", "half_meshes"]
 
 BACKENDS = ("numpy", "taichi")
-N_TABLE = 129
+N_TABLE = 1025
 """Points of the k_len(ξ) table the kernels interpolate linearly."""
 CHUNK_POINTS = 256
 """Target number of points per kernel work chunk (one chunk = slices of one group)."""
@@ -123,7 +123,11 @@ class GearMesh:
     A, B: ``groups`` (slices sharing the pinion and gear elements and the
     half) with cubic polynomial coefficients in the local coordinate t_j.
     pinion_rotation (n_m,): the mesh-DOF vector of a unit rigid pinion rotation
-    about its axis (θ_z = 1 at the pinion body nodes).
+    about its axis (θ_z = 1 at the pinion body nodes). runout: the coefficients
+    (a1c, a1s, a2c, a2s) of the run-out separation (:func:`runout_coefficients`).
+    k_bands: () or (ξ_1, ξ_2, k_double, k_single) of a banded law (the ``iso``
+    square wave, :func:`tgear.tooth_stiffness.iso_bands`): k_len = k_double for
+    ξ ≤ ξ_1 or ξ ≥ ξ_2, k_single between; the table is then its smoothed image.
     """
 
     pair: GearPair
@@ -146,6 +150,8 @@ class GearMesh:
     groups: dict = field(repr=False)
     stiffness_model: str = "iso"
     pinion_rotation: np.ndarray = field(default=None, repr=False)
+    runout: tuple = (0.0, 0.0, 0.0, 0.0)
+    k_bands: tuple = ()
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     # ----- sizes and scalars
@@ -310,7 +316,12 @@ class GearMesh:
         return W
 
     def k_len(self, xi) -> np.ndarray:
-        """Stiffness per unit contact length k_len(ξ) (N/m²), linear in the table."""
+        """Stiffness per unit contact length k_len(ξ) (N/m²): the bands of a banded
+        law (``k_bands``), else linear in the table."""
+        if self.k_bands:
+            b1, b2, kd, ks = self.k_bands
+            xi = np.asarray(xi, dtype=float)
+            return np.where((xi <= b1) | (xi >= b2), kd, ks)
         grid = np.linspace(self.xi_A, self.xi_E, len(self.k_table))
         return np.interp(xi, grid, self.k_table)
 
@@ -344,32 +355,98 @@ class GearMesh:
         profile = tip_relief(xi, self.xi_A, self.xi_E, c1, l1, c2, l2, ex)
         i1, i2 = self.teeth(theta1)
         pitch = (self.e1[i1] + self.e2[i2])[..., None]
-        return profile + self.lead + pitch
+        run = np.asarray(self.runout_separation(theta1))[..., None, None]
+        return profile + self.lead + pitch + run
 
-    def mean_stiffness(self, n_gauss: int = 8) -> float:
-        """Mean of :meth:`stiffness_curve` over one mesh period, integrated exactly.
+    def runout_separation(self, theta1):
+        """The run-out part of δe, the same on every point (m), at pinion angles θ1:
+        a1c cos θ1 + a1s sin θ1 + a2c cos θ2 + a2s sin θ2, θ2 = θ1 Z1/Z2
+        (:func:`runout_coefficients`)."""
+        theta1 = np.asarray(theta1, dtype=float)
+        a1c, a1s, a2c, a2s = self.runout
+        t2 = theta1 * (self.z1 / self.z2)
+        return a1c * np.cos(theta1) + a1s * np.sin(theta1) + a2c * np.cos(t2) + a2s * np.sin(t2)
 
-        The curve is smooth between the θ1 where a point enters or leaves the
-        zone; Gauss–Legendre on each such piece (exact for the ``iso`` law).
-        Computed once per ``n_gauss`` (the mesh is immutable; ~1 ms, read by
-        every static solution and dynamic set-up).
-        """
-        key = ("mean_stiffness", int(n_gauss))
+    @property
+    def has_runout(self) -> bool:
+        """True when a gear body's teeth are eccentric (a once-per-revolution δe)."""
+        return any(c != 0.0 for c in self.runout)
+
+    def mean_stiffness(self) -> float:
+        """Mean of :meth:`stiffness_curve` over one mesh period (N/m), exact:
+        Σ_j S̄0_j of :meth:`mean_slice_sums` with every zone point counted.
+        Computed once (the mesh is immutable)."""
+        key = "mean_stiffness"
         if key not in self._cache:
-            self._cache[key] = self._mean_stiffness(n_gauss)
+            self._cache[key] = float(self.mean_slice_sums()[0].sum())
         return self._cache[key]
 
-    def _mean_stiffness(self, n_gauss: int) -> float:
-        p = self.base_pitch
-        brk = np.concatenate([(self.shift / p) % 1.0,
-                              ((self.xi_E - self.xi_A + self.shift) / p) % 1.0, [0.0, 1.0]])
-        brk = np.unique(brk)
-        x, w = np.polynomial.legendre.leggauss(n_gauss)
-        lo, hi = brk[:-1], brk[1:]
-        frac = (0.5 * (hi - lo))[:, None] * (x + 1.0) + lo[:, None]
-        theta = frac * p / self.base_radius1
-        k = self.stiffness_curve(theta.ravel()).reshape(theta.shape)
-        return float(np.sum(0.5 * (hi - lo)[:, None] * w * k))
+    def mean_slice_sums(self, q=None) -> np.ndarray:
+        """S̄ (3, n_s): the slice sums S_p,j = Σ_k k_kj ξ_kj^p (:meth:`slice_sums`)
+        averaged over one mesh period at a fixed mesh-DOF displacement ``q``.
+
+        The line positions ξ_kj = ξ_A + p_bt (frac(s) + k) − shift_j sweep the
+        whole path once per mesh period at a uniform rate (s = R_b1 θ1 / p_bt),
+        so the mean over θ1 of Σ_k g(ξ_kj) is (1/p_bt) ∫ g(ξ) dξ over ξ_A … ξ_E:
+
+            S̄_p,j = (w_j / p_bt) ∫ k_len(ξ) ξ^p 1[Δ_j(ξ) > 0] dξ,
+            Δ_j(ξ) = a_j·q + ξ b_j·q − δe_j(ξ)  (tip relief and lead),
+
+        w_j = Δη_j / cos β_b. k_len is linear on each table interval, so a
+        two-point Gauss rule on each interval (split at the tip-relief starts,
+        the bands of a banded law and the roots of Δ_j) integrates it exactly. ``q`` None counts every
+        zone point (the unloaded :meth:`stiffness_curve`). Pitch errors, which
+        differ from tooth to tooth and repeat once per revolution only, are
+        left out of Δ_j; the run-out separation is too (its mean is zero).
+        """
+        grid = np.linspace(self.xi_A, self.xi_E, len(self.k_table))
+        c1, l1, c2, l2, ex = self.relief
+        cuts = [x for x, c, l in ((self.xi_E - l1, c1, l1), (self.xi_A + l2, c2, l2))
+                if c > 0 and l > 0 and self.xi_A < x < self.xi_E]
+        cuts += [x for x in self.k_bands[:2] if self.xi_A < x < self.xi_E]
+        nodes = np.unique(np.concatenate([grid, cuts]))
+        lo = np.broadcast_to(nodes[:-1], (self.n_slices, len(nodes) - 1))
+        hi = np.broadcast_to(nodes[1:], lo.shape)
+        if q is not None:
+            lo, hi = self._active_parts(np.asarray(q, float), lo, hi)
+        x, w = np.polynomial.legendre.leggauss(2)
+        half = 0.5 * (hi - lo)
+        xi = (0.5 * (hi + lo))[..., None] + half[..., None] * x           # (n_s, parts, 2)
+        kw = self.k_len(xi) * (half[..., None] * w)
+        S = np.stack([(kw * xi ** p).sum(axis=(1, 2)) for p in range(3)])
+        return S * (self.weight / self.base_pitch)
+
+    def _active_parts(self, q, lo, hi):
+        """Per slice, the parts of each interval [lo, hi] where Δ_j(ξ) > 0: an
+        interval whose ends differ in sign is cut at its root (bisection to
+        rounding; Δ_j is a polynomial of degree ≤ 2 between the cuts)."""
+        c1, l1, c2, l2, ex = self.relief
+        a, b = self.A @ q, self.B @ q
+
+        def delta(xi):
+            return (a[:, None] + xi * b[:, None] - self.lead[:, None]
+                    - tip_relief(xi, self.xi_A, self.xi_E, c1, l1, c2, l2, ex))
+        d0, d1 = delta(lo), delta(hi)
+        r0, r1 = lo.copy(), hi.copy()
+        cross = (d0 > 0) != (d1 > 0)
+        for _ in range(60):
+            mid = 0.5 * (r0 + r1)
+            left = (delta(mid) > 0) == (d0 > 0)
+            r0, r1 = np.where(cross & left, mid, r0), np.where(cross & ~left, mid, r1)
+        root = 0.5 * (r0 + r1)
+        new_lo = np.where(cross & (d1 > 0), root, lo)
+        new_hi = np.where(cross & (d0 > 0), root, hi)
+        keep = (d0 > 0) | (d1 > 0)
+        return np.where(keep, new_lo, lo), np.where(keep, new_hi, lo)
+
+    def mean_tangent(self, q) -> np.ndarray:
+        """K̄_M (n_m, n_m): the mesh tangent K_M = Σ_active k V Vᵀ averaged over one
+        mesh period at the fixed displacement ``q`` (mesh DOFs), from the exact
+        mean slice sums (:meth:`mean_slice_sums`):
+        K̄_M = Σ_j [S̄0_j A_jA_jᵀ + S̄1_j (A_jB_jᵀ + B_jA_jᵀ) + S̄2_j B_jB_jᵀ]."""
+        S0, S1, S2 = self.mean_slice_sums(q)
+        ab = self.A.T @ (S1[:, None] * self.B)
+        return self.A.T @ (S0[:, None] * self.A) + ab + ab.T + self.B.T @ (S2[:, None] * self.B)
 
     # ----- evaluation
     def evaluate(self, q, theta1, backend: str = "numpy", x_R=None,
@@ -517,28 +594,73 @@ def build_mesh(config, pair: GearPair | None = None, shafts: dict | None = None,
     e1, e2 = pitch_error_arrays(pair.z1, pair.z2, m.pitch_error_pinion, m.pitch_error_gear,
                                 m.random_pitch_error, m.random_seed)
     table = _k_table(config, pair, model)
+    bands = _k_bands(config, pair, model)
     relief = (m.tip_relief_pinion, m.tip_relief_length_pinion, m.tip_relief_gear,
               m.tip_relief_length_gear, SHAPE_EXPONENT[m.tip_relief_shape])
     rot = _pinion_rotation(bodies, dofs)
+    g = config.gear
+    runout = runout_coefficients(pair, g.runout_pinion, g.runout_phase_pinion, g.runout_gear,
+                                 g.runout_phase_gear)
     return GearMesh(pair, halves, sl["eta"], sl["hand"], sl["half"], sl["width"], sl["weight"],
                     sl["shift"], sl["lead"], lines, A, B, dofs, table, relief, e1, e2, groups,
-                    model, rot)
+                    model, rot, runout=runout, k_bands=bands)
+
+
+def runout_coefficients(pair: GearPair, e1: float, phase1_deg: float, e2: float,
+                        phase2_deg: float) -> tuple:
+    """(a1c, a1s, a2c, a2s) of the run-out separation δe_r(θ1) = a1c cos θ1 +
+    a1s sin θ1 + a2c cos θ2 + a2s sin θ2 (m), θ2 = θ1 Z1/Z2.
+
+    A geometric eccentricity moves a body's teeth by ε_m relative to its axis,
+    as a rigid translation of the flanks; the normal approach changes by n·ε1
+    for the pinion and −n·ε2 for the gear (V1 = [n; …], V2 = −[n; …]), so
+    δe_r = −n·ε1 + n·ε2 with n·ε = cos β_b (d·ε), the same on every point of the
+    contact lines (Velex & Maatar, "A mathematical model for analyzing the
+    influence of shape deviations and mounting errors on gear dynamic
+    behaviour", J. Sound Vib. 191 (1996) 629–660, the eccentricity term of the
+    initial separations). The pinion turns +θ1 about +z: ε1 = e1 (cos(θ1 + φ1),
+    sin(θ1 + φ1)); the gear turns −θ2: ε2 = e2 (cos(φ2 − θ2), sin(φ2 − θ2)).
+    The transmission error R_b1 θ1 + R_b2 θ2 of a quasi-static mesh therefore
+    carries a once-per-revolution component of amplitude e (δ = TE cos β_b).
+    """
+    d = pair.line_of_action
+    cb = math.cos(pair.base_helix_angle)
+    p1, p2 = math.radians(phase1_deg), math.radians(phase2_deg)
+    return (-e1 * cb * (d[0] * math.cos(p1) + d[1] * math.sin(p1)),
+            -e1 * cb * (-d[0] * math.sin(p1) + d[1] * math.cos(p1)),
+            e2 * cb * (d[0] * math.cos(p2) + d[1] * math.sin(p2)),
+            e2 * cb * (d[0] * math.sin(p2) - d[1] * math.cos(p2)))
 
 
 def _k_table(config, pair, model: str) -> np.ndarray:
     """k_len on N_TABLE points from ξ_A to ξ_E for the chosen law (tgear.tooth_stiffness).
 
     ``weber``'s contact law is taken at the nominal single-pair load per unit face
-    width F_bt/b = C_m/(R_b1 b) (transverse, the configured input torque).
+    width F_bt/b = C_m/(R_b1 b) (transverse, the configured input torque); ``iso``
+    gets ISO's F_t/b = C_m/(r_1 b) (reference circle) for its low-load factor.
     """
     m = config.mesh
     r1 = _bore_radius(config, pair, "pinion", m.rim_bore_diameter_pinion)
     r2 = _bore_radius(config, pair, "gear", m.rim_bore_diameter_gear)
-    load = config.operating.input_torque / (pair.base_radius1 * pair.face_width)
+    radius = pair.pitch_radius1 if model == "iso" else pair.base_radius1
+    load = config.operating.input_torque / (radius * pair.face_width)
     return k_len_table(pair, model, CM=m.iso_CM, CR=m.iso_CR, CB=m.iso_CB,
                        E=config.material.youngs_modulus, nu=config.material.poisson_ratio,
                        bore_radius1=r1, bore_radius2=r2, plane_strain=m.tooth_plane_strain,
                        line_load=load, n=N_TABLE)
+
+
+def _k_bands(config, pair, model: str) -> tuple:
+    """(ξ_1, ξ_2, k_double, k_single) of the ``iso`` square wave, () for the other
+    laws or where ε_α leaves (1, 2) (one constant band, in the table)."""
+    if model != "iso":
+        return ()
+    m = config.mesh
+    load = config.operating.input_torque / (pair.pitch_radius1 * pair.face_width)
+    breaks, values = iso_bands(pair, m.iso_CM, m.iso_CR, m.iso_CB, load if load > 0 else None)
+    if len(values) != 3:
+        return ()
+    return (float(breaks[1]), float(breaks[2]), float(values[0]), float(values[1]))
 
 
 def _pinion_rotation(bodies, dofs) -> np.ndarray:

@@ -159,6 +159,11 @@ class Model:
         """K_S + K_C as a dense array (the static Newton works dense: n ≈ 400)."""
         return self.K.toarray()
 
+    @cached_property
+    def K_abs(self) -> np.ndarray:
+        """|K_S + K_C| entry by entry (dense): the static Newton's round-off floor."""
+        return np.abs(self.K_dense)
+
     @property
     def bearing_dofs(self) -> np.ndarray:
         """(n_bearings, 2) global u_x, u_y DOFs of the journals (tilts: ``site.dofs``)."""
@@ -221,6 +226,15 @@ class Model:
     def masses(self) -> dict:
         """Total mass (kg) of each shaft with its gear body."""
         return {k: s.mass for k, s in self.shafts.items()}
+
+    def imbalance_mass(self, shaft: str) -> float:
+        """The mass m whose centre the imbalance eccentricity e offsets (kg):
+        :meth:`body_mass` or, with ``operating.imbalance_mass = "rotor"``, the
+        whole rotating assembly (shaft plus body, :attr:`masses`)."""
+        key = self._shaft_key(shaft)
+        if self.config.operating.imbalance_mass == "rotor":
+            return float(self.masses[key])
+        return self.body_mass(key)
 
     def shaft_frequencies(self, shaft: str, bearing_stiffness: float | None = None,
                           with_bodies: bool = True) -> np.ndarray:

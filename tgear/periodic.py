@@ -68,12 +68,13 @@ def forcing_period_meshes(model, imbalance: bool = True, mesh: bool = True) -> i
     the gear's; both give their least common multiple Z1 Z2 / gcd (the hunting
     period). ``mesh``: False for a constant (linear) mesh, whose pitch errors do
     not act."""
-    op, pair = model.config.operating, model.gear_pair
+    op, pair, g = model.config.operating, model.gear_pair, model.config.gear
     n = 1
     errors = (model.mesh.e1, model.mesh.e2) if mesh else (np.zeros(1), np.zeros(1))
-    for e, err, z in ((op.imbalance_pinion, errors[0], pair.z1),
-                      (op.imbalance_gear, errors[1], pair.z2)):
-        if (imbalance and e > 0.0) or np.ptp(err) > 0.0:
+    runout = (g.runout_pinion, g.runout_gear) if mesh else (0.0, 0.0)
+    for e, err, run, z in ((op.imbalance_pinion, errors[0], runout[0], pair.z1),
+                           (op.imbalance_gear, errors[1], runout[1], pair.z2)):
+        if (imbalance and e > 0.0) or np.ptp(err) > 0.0 or run > 0.0:
             n = n * z // gcd(n, z)
     return int(n)
 
@@ -115,11 +116,13 @@ def periodic_steps(s, mode: str, max_transient_revolutions: float):
 def _period_reason(s, nonlinear_mesh) -> str:
     """Which parts of the model set the forcing period (for messages)."""
     op, pair, mesh = s.model.config.operating, s.model.gear_pair, s.model.mesh
+    g = s.model.config.gear
     parts = []
-    for who, e, err, z in (("pinion", op.imbalance_pinion, mesh.e1, pair.z1),
-                           ("gear", op.imbalance_gear, mesh.e2, pair.z2)):
+    for who, e, err, run, z in (("pinion", op.imbalance_pinion, mesh.e1, g.runout_pinion, pair.z1),
+                                ("gear", op.imbalance_gear, mesh.e2, g.runout_gear, pair.z2)):
         why = [w for w, on in (("imbalance", s.imbalance and e > 0.0),
-                               ("pitch errors", nonlinear_mesh and np.ptp(err) > 0.0)) if on]
+                               ("pitch errors", nonlinear_mesh and np.ptp(err) > 0.0),
+                               ("run-out", nonlinear_mesh and run > 0.0)) if on]
         if why:
             parts.append(f"the {who} ({' and '.join(why)}) turns once in {z} mesh periods")
     if len(parts) == 2:

@@ -262,8 +262,10 @@ def static_state(model: Model, omega1: float, theta1: float, U0, F_ext, *, backe
                  tol=1e-12, max_iter=60, newton=None):
     """Newton-Raphson with the contact active set on the full model at one angle.
 
-    The brake θ_z is held. Converges when the increment is below ``tol`` times
-    the clearance scale (m) and the residual below 1e-9 of the load scale.
+    The brake θ_z is held. Converges when the residual is below 1e-9 of the
+    load scale, or below its round-off floor (:func:`_converged`), and the
+    increment below ``tol`` times the clearance scale (m) — or the residual is
+    at its floor, where further increments are rounding noise.
     ``newton``: a :class:`_NewtonMatrix` to solve with, kept across the
     positions of a static solution (the first converged tangent becomes its
     base). Returns (U, MeshState, F_b (nb, 2), J_b (nb, 2, 4), iterations).
@@ -291,8 +293,10 @@ def static_state(model: Model, omega1: float, theta1: float, U0, F_ext, *, backe
                                   f"{omega1 * 60 / (2 * np.pi):.1f} rpm: the teeth stay apart "
                                   "after turning the pinion into contact")
         du = _damped_step(model, U[None], free, newton.solve(T_nl, -r[free])[None])[0]
+        U_old = U.copy()
         U[free] += du
-        if np.abs(du).max() < tol * length_scale * 1e3 and np.abs(r[free]).max() < 1e-9 * load_scale:
+        if _converged(model, U_old[None], r[None], du[None], free, tol * length_scale * 1e3,
+                      1e-9 * load_scale)[0]:
             r, T_nl, st, F, J = _assemble(model, U, theta1, omega1, F_ext, backend)
             if keep_base and newton.base is None:
                 newton.set_base(T_nl)
@@ -334,9 +338,9 @@ def static_states(model: Model, omega1: float, theta1, U0, F_ext, *, backend="nu
         du = newton.solve(T_nl, -r[:, free])
         du = _damped_step(model, U, free, du)
         du[done] = 0.0
+        conv = _converged(model, U, r, du, free, tol * length_scale * 1e3, 1e-9 * load_scale)
         U[:, free] += du
-        done |= ((np.abs(du).max(axis=1) < tol * length_scale * 1e3)
-                 & (np.abs(r[:, free]).max(axis=1) < 1e-9 * load_scale))
+        done |= conv
     if done.all():          # converged at the last iteration
         return U, _assemble_many(model, U, theta1, omega1, F_ext, backend)[2]
     i = int(np.flatnonzero(~done)[0])
@@ -344,6 +348,29 @@ def static_states(model: Model, omega1: float, theta1, U0, F_ext, *, backend="nu
                       f"{omega1 * 60 / (2 * np.pi):.1f} rpm after {max_iter} iterations: "
                       f"residual {np.abs(r[i, free]).max():.3e} N, last increment "
                       f"{np.abs(du[i]).max():.3e} m")
+
+
+#: multiple of the unit round-off in the residual's floor (:func:`_converged`)
+ROUNDOFF_FACTOR = 16.0
+
+
+def _converged(model, U, r, du, free, step_tol, residual_tol) -> np.ndarray:
+    """(m,) bool: the states U (m, n_dof) with residuals r and increments du
+    (m, n_free) have converged.
+
+    The residual r = K U + f_M − F_b − F_ext is computed in floating point, so
+    it cannot fall below its round-off floor, entry by entry
+    ρ_i = c ε Σ_j |K_ij| |U_j| (Higham, *Accuracy and Stability of Numerical
+    Algorithms*, 2nd ed., 2002, §3.5: |fl(K U) − K U| ≤ γ_n |K| |U|), with
+    c = ``ROUNDOFF_FACTOR`` and ε the unit round-off of float64. Converged: every
+    |r_i| below max(``residual_tol``, ρ_i), and either the largest increment below
+    ``step_tol`` or every |r_i| below ρ_i (at the floor the increments are
+    rounding noise: a stiff model's Newton stalls there, not converges)."""
+    floor = ROUNDOFF_FACTOR * np.finfo(float).eps * (np.abs(U) @ model.K_abs.T)[:, free]
+    res = np.abs(r[:, free])
+    small = (res <= np.maximum(residual_tol, floor)).all(axis=1)
+    at_floor = (res <= floor).all(axis=1)
+    return small & ((np.abs(du).max(axis=1) < step_tol) | at_floor)
 
 
 def _damped_step(model, U, free, du):

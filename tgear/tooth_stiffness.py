@@ -3,10 +3,23 @@
 Three laws, selected by ``config.mesh.stiffness_model``:
 
 ``iso``
-    constant k_len = c_γα cos β_b / ε_α, with c_γα = c′ (0.75 ε_α + 0.25) from
-    ISO 6336-1:2019 clause 9 (method B; :meth:`tgear.geometry.GearPair.iso_stiffness`).
-    The mean total length of the contact lines is ε_α b / cos β_b, so the mean
-    of Σ k_kj = k_len × (contact length) over a mesh period is exactly c_γα b.
+    ISO 6336-1:2019 clause 9 (method B; :meth:`tgear.geometry.GearPair.iso_stiffness`):
+    the single stiffness c′ = c′_th C_M C_R C_B cos β (eq. 82) is the stiffness
+    of one tooth pair per unit face width, and the mesh stiffness
+    c_γα = c′ (0.75 ε_α + 0.25) (eq. 93) is the mean over a mesh period of a
+    square wave with c′ in single contact and 1.75 c′ in double contact:
+    (2 − ε_α) c′ + 2 (ε_α − 1) · 0.875 c′ = c′ (0.75 ε_α + 0.25). So a pair
+    carries k_len = c′ cos β_b on the single-contact band of the transverse path
+    (ξ_E − p_bt ≤ ξ ≤ ξ_A + p_bt) and 0.875 c′ cos β_b on the two double-contact
+    bands next to its ends; slice by slice (thin slices) this holds for helical
+    gears too, and the mean of Σ k_kj over a mesh period is exactly c_γα b for
+    any helix angle (:func:`iso_k_len_table`). ISO's c_γβ = 0.85 c_γα (eq. 94)
+    is the same mesh's stiffness as ISO prescribes it for the face load factor
+    K_Hβ, not a further stiffness in parallel: it is reported
+    (:meth:`~tgear.geometry.GearPair.iso_stiffness`), not added. C_B defaults to
+    the pair's basic-rack factor (eq. 88–89; 0.975 for h_fP = 1.25 m_n).
+    Outside 1 < ε_α < 2 (no single-contact band) the law is the constant
+    c_γα cos β_b / ε_α, whose mean is also c_γα b.
 
 ``potential_energy``
     the stiffness of one tooth pair per unit face width, along the transverse
@@ -105,7 +118,7 @@ import numpy as np
 
 from .geometry import GearPair, involute
 
-__all__ = ["iso_stiffness_per_length", "ToothSection", "tooth_compliances", "hertz_compliance",
+__all__ = ["iso_stiffness_per_length", "iso_bands", "iso_k_len_table", "hat_averages", "ToothSection", "tooth_compliances", "hertz_compliance",
            "pair_stiffness_per_width", "k_len_table", "SAINSOT_COEFFS", "sainsot_coefficients",
            "HF_RANGE", "rack_root_half_angle", "weber_tooth_compliances",
            "weber_contact_compliance", "weber_pair_stiffness_per_width", "MODELS"]
@@ -132,14 +145,68 @@ _GAUSS = np.polynomial.legendre.leggauss(32)
 
 
 def iso_stiffness_per_length(pair: GearPair, CM: float = 0.8, CR: float = 1.0,
-                             CB: float = 1.0) -> float:
-    """k_len = c_γα cos β_b / ε_α (N/m²), ISO 6336-1:2019 clause 9 (method B).
+                             CB: float | None = None, line_load: float | None = None) -> float:
+    """Mean k_len = c_γα cos β_b / ε_α (N/m²), ISO 6336-1:2019 clause 9 (method B).
 
     With k_kj = k_len Δη / cos β_b the mean mesh stiffness over a period is
-    k_len ε_α b / cos β_b = c_γα b.
+    k_len ε_α b / cos β_b = c_γα b. ``CB`` None: the pair's basic-rack factor.
     """
-    cga = pair.iso_stiffness(CM, CR, CB).cgamma_alpha
+    cga = pair.iso_stiffness(CM, CR, CB, line_load).cgamma_alpha
     return cga * math.cos(pair.base_helix_angle) / pair.contact_ratio_profile
+
+
+def iso_bands(pair: GearPair, CM: float = 0.8, CR: float = 1.0, CB: float | None = None,
+              line_load: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The ISO law along the transverse path: (breaks (m), k_len per band (N/m²)).
+
+    ξ_A … ξ_E − p_bt: 0.875 c′ cos β_b (double contact, the gear's tip end);
+    ξ_E − p_bt … ξ_A + p_bt: c′ cos β_b (single contact); ξ_A + p_bt … ξ_E:
+    0.875 c′ cos β_b (ISO 6336-1:2019 eq. 82 and 93, module docstring). For
+    ε_α outside (1, 2) one band of c_γα cos β_b / ε_α.
+    """
+    s = pair.iso_stiffness(CM, CR, CB, line_load)
+    cb, eps, p = math.cos(pair.base_helix_angle), pair.contact_ratio_profile, pair.base_pitch
+    xa, xe = pair.xi_A, pair.xi_E
+    if not 1.0 < eps < 2.0:
+        return np.array([xa, xe]), np.array([s.cgamma_alpha * cb / eps])
+    single, double = s.cprime * cb, 0.875 * s.cprime * cb
+    return np.array([xa, xe - p, xa + p, xe]), np.array([double, single, double])
+
+
+def hat_averages(breaks, values, grid) -> np.ndarray:
+    """Node values v_i = ∫ f φ_i / ∫ φ_i of a piecewise-constant f on a uniform grid.
+
+    f = values[m] on [breaks[m], breaks[m+1]]; φ_i the hat functions of
+    ``grid`` (linear interpolation). Σ φ_i = 1, so the linear interpolant of
+    these values has the same integral as f over the grid: the trapezoid rule
+    on the table gives ∫ f exactly, and far from a break v_i = f.
+    """
+    x = np.asarray(grid, dtype=float)
+    h = x[1] - x[0]
+    num, den = np.zeros(len(x)), np.zeros(len(x))
+    for side in (-1.0, 1.0):                # left and right halves of each hat
+        anchor = x + side * h               # where φ_i vanishes on this side
+        lo, hi = (np.maximum(anchor, x[0]), x) if side < 0 else (x, np.minimum(anchor, x[-1]))
+
+        def integral(u0, u1):               # ∫ φ_i over [u0, u1] inside this half
+            return np.where(u1 > u0, -side * 0.5 * (u1 - u0) * (u1 + u0 - 2 * anchor) / h, 0.0)
+        den += integral(lo, hi)
+        for a, b, v in zip(breaks[:-1], breaks[1:], values):
+            num += v * integral(np.maximum(lo, a), np.minimum(hi, b))
+    return num / den
+
+
+def iso_k_len_table(pair: GearPair, n: int, CM: float = 0.8, CR: float = 1.0,
+                    CB: float | None = None, line_load: float | None = None) -> np.ndarray:
+    """The ISO law (:func:`iso_bands`) on n equidistant points from ξ_A to ξ_E (N/m²).
+
+    The node values are the hat-function averages of the bands
+    (:func:`hat_averages`), so the kernels' linear interpolation keeps the
+    integral of the square wave: the mean mesh stiffness is c_γα b to rounding;
+    each step is spread over two table intervals ((ξ_E − ξ_A)/(n − 1) each).
+    """
+    breaks, values = iso_bands(pair, CM, CR, CB, line_load)
+    return hat_averages(breaks, values, np.linspace(pair.xi_A, pair.xi_E, n))
 
 
 def sainsot_coefficients(h_f: float, theta_f: float) -> np.ndarray:
@@ -404,17 +471,18 @@ def weber_pair_stiffness_per_width(pair: GearPair, xi, E: float, nu: float, line
     return 1.0 / total
 
 
-def k_len_table(pair: GearPair, model: str, *, CM=0.8, CR=1.0, CB=1.0, E=None, nu=None,
+def k_len_table(pair: GearPair, model: str, *, CM=0.8, CR=1.0, CB=None, E=None, nu=None,
                 bore_radius1=None, bore_radius2=None, plane_strain: bool = True,
-                line_load=None, n: int = 129) -> np.ndarray:
+                line_load=None, n: int = 1025) -> np.ndarray:
     """k_len on n equidistant points from ξ_A to ξ_E (N/m²), for the kernels' interpolation.
 
-    ``model``: ``"iso"`` (constant), ``"potential_energy"`` or ``"weber"``
-    (k_len = k_pw cos β_b). ``weber`` needs ``line_load`` (N/m of face width),
-    the reference load of its logarithmic contact law.
+    ``model``: ``"iso"`` (:func:`iso_k_len_table`; ``line_load`` is then ISO's
+    F_t/b, ``CB`` None the basic-rack factor), ``"potential_energy"`` or
+    ``"weber"`` (k_len = k_pw cos β_b). ``weber`` needs ``line_load`` (N/m of
+    face width), the reference load of its logarithmic contact law.
     """
     if model == "iso":
-        return np.full(n, iso_stiffness_per_length(pair, CM, CR, CB))
+        return iso_k_len_table(pair, n, CM, CR, CB, line_load if line_load and line_load > 0 else None)
     xi = np.linspace(pair.xi_A, pair.xi_E, n)
     if model == "potential_energy":
         k = pair_stiffness_per_width(pair, xi, E, nu, bore_radius1, bore_radius2, plane_strain)

@@ -32,11 +32,10 @@ def mesh_contact(mesh, q, theta1, need_K: bool = True) -> MeshState:
     theta = np.atleast_1d(np.asarray(theta1, dtype=float))
     xi, n0 = _positions(mesh, theta)
     zone = (xi >= mesh.xi_A) & (xi <= mesh.xi_E)
-    grid = np.linspace(mesh.xi_A, mesh.xi_E, len(mesh.k_table))
-    k = np.where(zone, np.interp(xi, grid, mesh.k_table) * mesh.weight, 0.0)
+    k = np.where(zone, _k_len(mesh, xi) * mesh.weight, 0.0)
     a = q @ mesh.A.T                                   # (B, n_s)
     b = q @ mesh.B.T
-    sep = _separation(mesh, xi, n0)
+    sep = _separation(mesh, xi, n0, theta)
     delta = np.where(zone, a[:, None, :] + xi * b[:, None, :] - sep, 0.0)
     active = zone & (delta > 0.0)
     force = np.where(active, k * delta, 0.0)
@@ -73,13 +72,32 @@ def _positions(mesh, theta):
     return xi, n0.astype(np.int64)
 
 
-def _separation(mesh, xi, n0):
-    """δe = tip relief(ξ) + lead(η) + e1[T mod Z1] + e2[T mod Z2], T = floor(s) − k."""
+def _k_len(mesh, xi):
+    """k_len(ξ) as the kernel evaluates it: the bands of a banded law, else the
+    table interpolated as t_i (1 − τ) + t_{i+1} τ, i = ⌊u⌋, τ = u − i, u = (ξ − ξ_A)/Δx."""
+    if mesh.k_bands:
+        b1, b2, kd, ks = mesh.k_bands
+        return np.where((xi <= b1) | (xi >= b2), kd, ks)
+    t = mesh.k_table
+    dx = (mesh.xi_E - mesh.xi_A) / (len(t) - 1)
+    u = (xi - mesh.xi_A) / dx
+    i = np.clip(np.floor(u), 0, len(t) - 2).astype(np.int64)
+    tau = u - i
+    return t[i] * (1.0 - tau) + t[i + 1] * tau
+
+
+def _separation(mesh, xi, n0, theta):
+    """δe = tip relief(ξ) + lead(η) + e1[T mod Z1] + e2[T mod Z2] + run-out(θ1),
+    T = floor(s) − k; the run-out term a1c cos θ1 + a1s sin θ1 + a2c cos θ2 +
+    a2s sin θ2 (θ2 = θ1 Z1/Z2) is the same on every point."""
     c1, l1, c2, l2, ex = mesh.relief
     tooth = n0[:, None] - mesh.lines[None, :]
     pitch = mesh.e1[np.mod(tooth, mesh.z1)] + mesh.e2[np.mod(tooth, mesh.z2)]
+    a1c, a1s, a2c, a2s = mesh.runout
+    t2 = theta * (mesh.z1 / mesh.z2)
+    run = a1c * np.cos(theta) + a1s * np.sin(theta) + a2c * np.cos(t2) + a2s * np.sin(t2)
     return (tip_relief(xi, mesh.xi_A, mesh.xi_E, c1, l1, c2, l2, ex)
-            + mesh.lead[None, None, :] + pitch[:, :, None])
+            + mesh.lead[None, None, :] + (pitch + run[:, None])[:, :, None])
 
 
 def _assemble(A, B, s0, s1, s2):
