@@ -42,8 +42,8 @@ import numpy as np
 if TYPE_CHECKING:   # xarray is imported where it is used: a run starts without it (0.3 s)
     import xarray as xr
 
-__all__ = ["ResultsError", "METADATA", "annotate", "save_results", "load_results",
-           "write_summary_csv", "summary_rows"]
+__all__ = ["ResultsError", "METADATA", "LINE_VARIABLES", "annotate", "save_results",
+           "load_results", "write_summary_csv", "summary_rows"]
 
 #: Format version written into ``tgear_encoding``; bump it when the layout changes.
 FORMAT_VERSION = 1
@@ -74,11 +74,7 @@ METADATA: dict[str, tuple[str | None, str]] = {
     "bearing_reaction_rms": ("N", "RMS bearing reaction over the last 5 mesh periods"),
     "bearing_reaction_rms_dynamic": ("N", "RMS of the fluctuating bearing reaction over the last "
                                           "5 mesh periods"),
-    "bearing_spectrum": ("N", "amplitude spectrum of the bearing reaction along its static load direction"),
-    "mesh_force_spectrum": ("N", "amplitude spectrum of the mesh force"),
-    "harmonic_amplitude": ("N", "bearing reaction amplitude at the mesh harmonic i·f_m"),
-    "sideband_amplitude": ("N", "bearing reaction amplitude at i·f_m + k·f_r"),
-    "modulation_index": ("1", "modulation index m_i of the mesh harmonic i (first sidebands)"),
+    # spectral lines of each analysed signal (see LINE_VARIABLES), added below
     # sweep variables
     "contact_loss_max": ("1", "maximum fraction of separated contact points"),
     "time_steps_per_mesh": ("1", "time steps per mesh period used at this speed"),
@@ -92,6 +88,47 @@ METADATA: dict[str, tuple[str | None, str]] = {
     "status": (None, "run status (ok or failed)"),
     "message": (None, "error message of a failed run"),
 }
+
+
+#: The analysed signals of a run and their variables: (spectrum, amplitudes at the
+#: mesh harmonics i·f_m, amplitudes at i·f_m + k·f_r, modulation indices m_i).
+LINE_VARIABLES: dict[str, tuple[str, str, str, str]] = {
+    "projection": ("bearing_spectrum", "harmonic_amplitude", "sideband_amplitude",
+                   "modulation_index"),
+    "modulus": ("bearing_spectrum_modulus", "harmonic_amplitude_modulus",
+                "sideband_amplitude_modulus", "modulation_index_modulus"),
+    "xy": ("bearing_spectrum_xy", "harmonic_amplitude_xy", "sideband_amplitude_xy",
+           "modulation_index_xy"),
+    "mesh_force": ("mesh_force_spectrum", "mesh_force_harmonic_amplitude",
+                   "mesh_force_sideband_amplitude", "mesh_force_modulation_index"),
+    "transmission_error": ("transmission_error_spectrum", "transmission_error_harmonic_amplitude",
+                           "transmission_error_sideband_amplitude",
+                           "transmission_error_modulation_index"),
+}
+#: (units, words naming the signal) of each entry of LINE_VARIABLES
+_LINE_SIGNALS = {
+    "projection": ("N", "the bearing reaction, projection on the static load"),
+    "modulus": ("N", "the bearing reaction, modulus |F|"),
+    "xy": ("N", "the bearing reaction, x and y components"),
+    "mesh_force": ("N", "the mesh force F_mesh"),
+    "transmission_error": ("m", "the transmission error"),
+}
+_INDEX_TEXT = ("modulation index m_i = (A(i·f_m − f_r) + A(i·f_m + f_r)) / A(i·f_m) of {} "
+               "(NaN where A(i·f_m) <= 1e-6 × the largest A(i·f_m) of the signal)")
+
+
+def _line_metadata() -> dict[str, tuple[str, str]]:
+    out = {}
+    for key, (spectrum, harmonic, sideband, index) in LINE_VARIABLES.items():
+        units, what = _LINE_SIGNALS[key]
+        out[spectrum] = (units, f"amplitude spectrum of {what}")
+        out[harmonic] = (units, f"amplitude at the mesh harmonic i·f_m of {what}")
+        out[sideband] = (units, f"amplitude at i·f_m + k·f_r of {what}")
+        out[index] = ("1", _INDEX_TEXT.format(what))
+    return out
+
+
+METADATA.update(_line_metadata())
 
 
 class ResultsError(ValueError):

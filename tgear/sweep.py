@@ -17,7 +17,8 @@ from . import __version__
 from .bearing import BearingError
 from .dynamics import SimulationError, run_dynamics, setup_dynamics
 from .static import StaticError
-from .signals import amplitude_spectrum, dynamic_coefficient, harmonic_lines, modulation_index, rms
+from .results import LINE_VARIABLES
+from .signals import dynamic_coefficient, modulation_lines, rms
 
 if TYPE_CHECKING:   # xarray is imported where it is used: a run starts without it (0.3 s)
     import xarray as xr
@@ -27,10 +28,12 @@ __all__ = ["simulate", "sweep", "run_to_dataset", "summary_variables", "run_one_
 
 N_HARMONICS = 5
 N_SIDEBANDS = 2
+#: per-speed variables a sweep keeps: the scalars and, of every analysed signal
+#: (LINE_VARIABLES), its spectrum, harmonic and sideband amplitudes, modulation indices
 SUMMARY_VARS = ("dynamic_coefficient", "bearing_reaction_rms", "bearing_reaction_rms_dynamic",
-                "bearing_spectrum", "mesh_force_spectrum", "modulation_index", "contact_loss_max",
-                "harmonic_amplitude", "sideband_amplitude", "transient_revolutions",
-                "mesh_separation_fraction", "time_steps_per_mesh", "shooting_periods")
+                "contact_loss_max", "transient_revolutions", "mesh_separation_fraction",
+                "time_steps_per_mesh", "shooting_periods") + tuple(
+                    name for names in LINE_VARIABLES.values() for name in names)
 
 
 def simulate(model, speed_rpm, bearing_model="nonlinear", *, mesh_model="nonlinear",
@@ -165,7 +168,16 @@ def _check_speed(speed_rpm):
 
 
 def run_to_dataset(setup, traj) -> xr.Dataset:
-    """Signals of one run (see :func:`simulate`)."""
+    """Signals of one run (see :func:`simulate`).
+
+    Spectral lines are kept for each signal of :func:`analysed_signals`, under the
+    names of ``tgear.results.LINE_VARIABLES``: the bearing reaction projected on
+    its static load (``bearing_spectrum``, ``harmonic_amplitude``,
+    ``sideband_amplitude``, ``modulation_index``), its modulus (``*_modulus``), its
+    x and y components (``*_xy``, dim ``axis``), the mesh force (``mesh_force_*``)
+    and the transmission error (``transmission_error_*``); see
+    :func:`tgear.signals.modulation_lines` for the definition of m_i.
+    """
     import xarray as xr
     model = setup.model
     names = [b.name for b in model.bearings]
@@ -175,21 +187,13 @@ def run_to_dataset(setup, traj) -> xr.Dataset:
     n5 = 5 * setup.steps_per_mesh
     f_r = setup.omega1 / (2 * np.pi)
     z1 = model.gear_pair.z1
-    direction = static_reaction / np.maximum(np.linalg.norm(static_reaction, axis=1, keepdims=True), 1e-300)
-    along = np.einsum("tbk,bk->tb", reaction, direction)
     n_rev_rec = len(traj.time) / (z1 * setup.steps_per_mesh)
-    freq, bspec = amplitude_spectrum(along, dt)
-    _, mspec = amplitude_spectrum(traj.mesh_force, dt)
+    line_vars, freq = {}, None
+    for key, (signal, dims) in analysed_signals(traj, static_reaction).items():
+        mod = modulation_lines(signal, dt, f_r, z1, N_HARMONICS, N_SIDEBANDS)
+        line_vars.update(_line_variables(LINE_VARIABLES[key], mod, dims))
+        freq = mod.frequencies
     order = freq / f_r
-    harm = np.empty((len(names), N_HARMONICS))
-    side = np.empty((len(names), N_HARMONICS, 2 * N_SIDEBANDS + 1))
-    mi = np.empty((len(names), N_HARMONICS))
-    for b in range(len(names)):
-        lines = harmonic_lines(freq, bspec[:, b], f_r, z1, N_HARMONICS, N_SIDEBANDS)
-        harm[b], side[b] = lines.harmonics, lines.sidebands
-        m = modulation_index(lines)
-        floor = 1e-6 * max(np.nanmax(lines.harmonics), 1e-300)
-        mi[b] = np.where(lines.harmonics > floor, m, np.nan)
     F0 = setup.static.mesh_force
     ds = xr.Dataset(
         {
@@ -203,11 +207,7 @@ def run_to_dataset(setup, traj) -> xr.Dataset:
             "bearing_reaction_rms": ("bearing", rms(reaction[-n5:])),
             "bearing_reaction_rms_dynamic": ("bearing", rms(reaction[-n5:], fluctuating=True)),
             "bearing_reaction_static": (("bearing", "axis"), static_reaction),
-            "bearing_spectrum": (("bearing", "order"), bspec.T),
-            "mesh_force_spectrum": ("order", mspec),
-            "harmonic_amplitude": (("bearing", "harmonic"), harm),
-            "sideband_amplitude": (("bearing", "harmonic", "sideband"), side),
-            "modulation_index": (("bearing", "harmonic"), mi),
+            **line_vars,
             "contact_loss_max": ((), float(np.max(traj.contact_loss))),
             "mesh_separation_fraction": ((), traj.mesh_separated_steps / max(len(traj.time), 1)),
             "time_steps_per_mesh": ((), float(setup.steps_per_mesh)),
@@ -229,6 +229,33 @@ def run_to_dataset(setup, traj) -> xr.Dataset:
             "first_mesh_separation_s": float(traj.mesh_separation_time),
         })
     return _annotate(ds)
+
+
+def analysed_signals(traj, static_reaction) -> dict:
+    """The signals whose spectral lines a run keeps: key of ``LINE_VARIABLES`` →
+    (signal, time along axis 0, and its channel dims). The bearing reactions on
+    the housings F (n_t, bearing, axis) give the projection F·u on the static
+    load direction u = F_0 / |F_0|, the modulus |F| and the x, y components."""
+    reaction = -traj.bearing_force
+    norm = np.linalg.norm(static_reaction, axis=1, keepdims=True)
+    direction = static_reaction / np.maximum(norm, 1e-300)
+    return {
+        "projection": (np.einsum("tbk,bk->tb", reaction, direction), ("bearing",)),
+        "modulus": (np.linalg.norm(reaction, axis=2), ("bearing",)),
+        "xy": (reaction, ("bearing", "axis")),
+        "mesh_force": (traj.mesh_force, ()),
+        "transmission_error": (traj.transmission_error, ()),
+    }
+
+
+def _line_variables(names, mod, dims) -> dict:
+    """Dataset variables (spectrum, harmonic and sideband amplitudes, modulation
+    indices) of one analysed signal (a :class:`tgear.signals.Modulation`)."""
+    spectrum, harmonic, sideband, index = names
+    return {spectrum: (dims + ("order",), mod.spectrum),
+            harmonic: (dims + ("harmonic",), mod.harmonics),
+            sideband: (dims + ("harmonic", "sideband"), mod.sidebands),
+            index: (dims + ("harmonic",), mod.index)}
 
 
 def _steady_state_label(traj) -> str:
