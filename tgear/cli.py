@@ -40,7 +40,7 @@ def _add_config(p):
 
 def cmd_info(args) -> int:
     from .summary import model_summary
-    print(model_summary(_load(args)))
+    print(model_summary(_load(args), speed_rpm=args.speed_rpm))
     return 0
 
 
@@ -317,6 +317,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
     sp = sub.add_parser("info", help="print the model summary of a config")
     _add_config(sp)
+    sp.add_argument("--speed-rpm", type=float, default=None,
+                    help="pinion speed of the ISO 6336-1 K_v line (default: the config's)")
     sp.set_defaults(func=cmd_info)
     for name, fn, text in (("sweep", cmd_sweep, "R, RMS bearing reactions and spectra over speeds"),
                            ("demo", cmd_demo, "the paper's spur sweep on the embedded default config")):

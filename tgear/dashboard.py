@@ -874,7 +874,8 @@ class Dashboard:
             hi = max(float(s["speed_rpm"].max()) for s in sweeps)
             crit = run.critical_speeds(lo, hi)
             if name == "R":
-                return plots.plot_dynamic_coefficient(sweeps, labels, critical_speeds_rpm=crit), ""
+                return plots.plot_dynamic_coefficient(sweeps, labels, critical_speeds_rpm=crit,
+                                                      iso_kv=[r.config for r in runs]), ""
             return plots.plot_bearing_rms(sweeps, labels, dynamic=self.rms_dynamic.value,
                                           critical_speeds_rpm=crit), ""
         if name == "trace":

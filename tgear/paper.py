@@ -575,13 +575,14 @@ def _fig4(sweep, crit):
     spur = sweep.sel(helix_angle_deg=0.0)
     cs = [c["speed_rpm"] for c in crit if c["helix_angle_deg"] == 0.0]
     fig = plots.plot_dynamic_coefficient(spur, labels=["β_b = 0° (spur), nonlinear bearings"],
-                                         critical_speeds_rpm=cs)
+                                         critical_speeds_rpm=cs, iso_kv=_config(0.0))
     fig.axes[0].set_title("Fig. 4 analogue: dynamic coefficient, spur, C_m = 255 N·m")
     return fig
 
 
 def _fig5(sweep, crit):
-    fig = plots.plot_dynamic_coefficient(sweep, labels=_angle_labels(sweep), critical_speeds_rpm=[])
+    fig = plots.plot_dynamic_coefficient(sweep, labels=_angle_labels(sweep), critical_speeds_rpm=[],
+                                         iso_kv=[_config(b) for b in sweep["helix_angle_deg"].values])
     ax = fig.axes[0]
     _mark_angle_criticals(ax, crit, sweep["helix_angle_deg"].values)
     ax.set_title("Fig. 5 analogue: influence of β_b on R (▼ predicted tooth critical speeds)")

@@ -229,9 +229,95 @@ def _legend_handles(ax, n_critical, any_failed):
     return handles, labels
 
 
+_ISO_KV_LABEL = "ISO 6336-1 K_v (method B)"
+_ISO_KV_STYLE = dict(linestyle=(0, (6, 3)), linewidth=1.3, zorder=3)
+#: sections of a dotted config key, longest first (a grid dimension ``mesh_iso_CM``
+#: came from the key ``mesh.iso_CM``: tgear.sweep.parameter_sweep)
+_CONFIG_SECTIONS = ("pinion_shaft", "gear_shaft", "couplings", "operating", "material",
+                    "solver", "sweep", "mesh", "gear")
+
+
+def _curve_config(ds):
+    """The Config of one curve: the ``config_toml`` attribute with the curve's parameter
+    value applied, or None where that is missing or unreadable (older files)."""
+    from .config import ConfigError, loads_config
+    from .sweep import PARAM_SHORTCUTS
+    text = ds.attrs.get("config_toml")
+    if not text:
+        return None
+    overrides = {}
+    for dim, coord in ds.coords.items():
+        if coord.ndim or dim in _PER_SPEED_DIMS or dim == "bearing_model":
+            continue
+        keys = PARAM_SHORTCUTS.get(dim)
+        if keys is None:
+            section = next((s for s in _CONFIG_SECTIONS if dim.startswith(s + "_")), None)
+            if section is None:
+                return None  # a parameter that cannot be mapped back to a key
+            keys = (f"{section}.{dim[len(section) + 1:]}",)
+        value = coord.values.item()
+        overrides.update({k: value for k in keys})
+    try:
+        return loads_config(str(text), overrides or None)
+    except (ConfigError, ValueError, TypeError):
+        return None
+
+
+def _iso_kv_of(item, lo, hi):
+    """(speeds, K_v) of one ISO line: an IsoDynamicFactor over speeds, or a Config (its
+    K_v on 400 speeds over [lo, hi] plus the range limits, the jump at N_S kept sharp)."""
+    from .iso_dynamic_factor import IsoDynamicFactor, iso_dynamic_factor_for_config
+    if isinstance(item, IsoDynamicFactor):
+        return (np.atleast_1d(np.asarray(item.speed_rpm, float)),
+                np.atleast_1d(np.asarray(item.dynamic_factor, float)))
+    limits = iso_dynamic_factor_for_config(item, lo).range_limits_rpm
+    extra = [limits[0], limits[0] * (1.0 + 1e-9), *limits[1:]]
+    grid = np.unique(np.concatenate([np.linspace(lo, hi, 400),
+                                     [s for s in extra if lo < s < hi]]))
+    return grid, np.asarray(iso_dynamic_factor_for_config(item, grid).dynamic_factor)
+
+
+def _plot_iso_kv(ax, curves, colors, iso_kv, lo, hi) -> int:
+    """Dashed ISO 6336-1 K_v lines (one per distinct line); returns how many were drawn."""
+    if iso_kv is None or iso_kv is False:
+        return 0
+    if isinstance(iso_kv, str):
+        if iso_kv != "auto":
+            raise ValueError(f"iso_kv = {iso_kv!r}: allowed 'auto', None, a Config, an "
+                             "IsoDynamicFactor or a list of them")
+        items = []
+        for _, ds, _ in curves:
+            cfg = _curve_config(ds)
+            try:
+                items.append(None if cfg is None else _iso_kv_of(cfg, lo, hi))
+            except ValueError:  # a config outside ISO's method: no line
+                items.append(None)
+    else:
+        given = list(iso_kv) if isinstance(iso_kv, (list, tuple)) else [iso_kv]
+        if len(given) not in (1, len(curves)):
+            raise ValueError(f"iso_kv: got {len(given)} entries for {len(curves)} curves; "
+                             "give one, or one per curve")
+        items = [None if g is None else _iso_kv_of(g, lo, hi) for g in given]
+    lines = []  # (speeds, K_v, index of the curve it belongs to)
+    for k, item in enumerate(items):
+        if item is None:
+            continue
+        if not any(len(x) == len(item[0]) and np.allclose(x, item[0]) and np.allclose(y, item[1])
+                   for x, y, _ in lines):
+            lines.append((*item, k))
+    single = len(lines) == 1
+    for x, y, k in lines:
+        own = single or len(items) != len(curves)
+        ax.plot(x, y, color="0.15" if own else colors[k], gid="iso-kv",
+                label=_ISO_KV_LABEL if own else f"ISO 6336-1 K_v, {curves[k][0]}",
+                **_ISO_KV_STYLE)
+    return len(lines)
+
+
 # --------------------------------------------------------------------------- sweeps
 
-def plot_dynamic_coefficient(sweeps, labels=None, critical_speeds_rpm=None) -> Figure:
+def plot_dynamic_coefficient(sweeps, labels=None, critical_speeds_rpm=None, *,
+                             iso_kv="auto") -> Figure:
     """Dynamic coefficient R = max F_mesh / F_mesh,0 vs pinion speed (paper Figs. 4, 5).
 
     ``sweeps``: a sweep Dataset (a second parameter dimension, e.g.
@@ -240,17 +326,29 @@ def plot_dynamic_coefficient(sweeps, labels=None, critical_speeds_rpm=None) -> F
     parameter values). ``critical_speeds_rpm``: speeds to mark (default: the
     sweeps' ``critical_speeds_rpm`` attributes); pass ``[]`` to mark none.
     Failed speeds leave a gap in the curve and a cross on the speed axis.
+
+    ``iso_kv``: dashed line(s) of the ISO 6336-1 method B dynamic factor K_v over
+    the speed range (:mod:`tgear.iso_dynamic_factor`), the standard's single-mass
+    estimate of the same load ratio. "auto": from each curve's ``config_toml``
+    attribute and parameter value, left out where that is missing or unreadable
+    (older files); a :class:`~tgear.config.Config` or an
+    :class:`~tgear.iso_dynamic_factor.IsoDynamicFactor` over speeds, or a list of
+    them (one, or one per curve); None: no line. Identical lines are drawn once;
+    several distinct ones take their curve's colour and label.
     """
     sweeps = _as_list(sweeps)
     curves = _curves(sweeps, labels, "dynamic_coefficient")
     fig = _figure(8.0, 4.8)
     ax = fig.add_subplot()
     any_failed = False
+    colors = []
     for label, ds, _ in curves:
         (line,) = ax.plot(ds["speed_rpm"].values, ds["dynamic_coefficient"].values, marker=".",
                           markersize=3, linewidth=1.4, label=label)
+        colors.append(line.get_color())
         any_failed |= _mark_failed(ax, ds, line.get_color())
     lo, hi = _speed_range(curves)
+    n_iso = _plot_iso_kv(ax, curves, colors, iso_kv, lo, hi)
     n_crit = _mark_critical(ax, _critical_speeds(sweeps, critical_speeds_rpm), lo, hi)
     ax.axhline(1.0, color="0.6", linewidth=0.8, zorder=0)
     ax.set_xlabel(r"pinion speed $N_1$ (rpm)")
@@ -259,7 +357,10 @@ def plot_dynamic_coefficient(sweeps, labels=None, critical_speeds_rpm=None) -> F
     _rad_s_axis(ax)
     ax.grid(True, alpha=0.3)
     handles, texts = _legend_handles(ax, n_crit, any_failed)
-    fig.legend(handles, texts, loc="outside lower center", ncols=min(len(texts), 4), fontsize=9)
+    ncols = min(len(texts), 4)
+    if n_iso:  # the K_v labels are long: fewer columns, so that the legend fits the width
+        ncols = min(ncols, max(1, 110 // (max(map(len, texts)) + 6)))
+    fig.legend(handles, texts, loc="outside lower center", ncols=ncols, fontsize=9)
     ax.set_title("Dynamic coefficient vs pinion speed")
     return fig
 
@@ -372,18 +473,80 @@ def _label_line(ax, f, a, text):
                 va="bottom", fontsize=9, clip_on=True)
 
 
+#: signals of the time/spectrum figure: (key of tgear.results.LINE_VARIABLES, axis
+#: selected, words naming the signal, default time trace)
+_SPECTRUM_SIGNALS = {
+    "projection": ("projection", None, "projection on the static load", "load"),
+    "modulus": ("modulus", None, "modulus |F|", "magnitude"),
+    "x": ("xy", "x", "x component", "x"),
+    "y": ("xy", "y", "y component", "y"),
+}
+
+
+def _signal_lines(ds, bearing, signal):
+    """(order, amplitudes, modulation indices over ``harmonic`` or None, words naming
+    the signal) of one bearing reaction signal: the stored spectrum and indices
+    or, in a Dataset without them (older files), computed from ``bearing_reaction``."""
+    from .results import LINE_VARIABLES
+    if signal not in _SPECTRUM_SIGNALS:
+        raise ValueError(f"signal = {signal!r}: allowed {', '.join(map(repr, _SPECTRUM_SIGNALS))}")
+    key, axis, what, _ = _SPECTRUM_SIGNALS[signal]
+    spectrum, _, _, index = LINE_VARIABLES[key]
+    where = {"bearing": bearing} | ({"axis": axis} if axis else {})
+    if spectrum in ds:
+        spec = ds[spectrum].sel(where)
+        mi = ds[index].sel(where) if index in ds else None
+        return spec["order"].values, spec.values, mi, what
+    if signal == "projection":
+        raise ValueError(f"signal = 'projection': the Dataset has no {spectrum!r}")
+    return _lines_from_reaction(ds, bearing, axis) + (what,)
+
+
+def _lines_from_reaction(ds, bearing, axis):
+    """(order, amplitudes, modulation indices) of the modulus (``axis`` None) or one
+    component of the recorded ``bearing_reaction`` (:func:`tgear.signals.modulation_lines`)."""
+    from .signals import modulation_lines
+    F = ds["bearing_reaction"].sel(bearing=bearing).transpose("time", "axis")
+    x = F.sel(axis=axis).values if axis else np.hypot(*F.values.T)
+    t = ds["time"].values
+    fr = _rotation_frequency(ds)
+    n_h = ds.sizes.get("harmonic", 5)
+    mod = modulation_lines(x, t[1] - t[0], fr, _teeth(ds), n_h, 1)
+    mi = xr.DataArray(mod.index, dims="harmonic", coords={"harmonic": np.arange(1, n_h + 1)})
+    return mod.frequencies / fr, mod.spectrum, mi
+
+
+def _signal_trace(ds, bearing, signal, component):
+    """Time trace(s) of the figure: ``component`` or, None, the trace of ``signal``."""
+    trace = component if component is not None else _SPECTRUM_SIGNALS[signal][3]
+    if trace not in ("load", "magnitude", "xy", "x", "y"):
+        raise ValueError(f"component = {trace!r}: allowed 'load', 'magnitude', 'xy', 'x', 'y' "
+                         "or None (the trace of the signal)")
+    if trace in ("x", "y"):
+        return {f"{trace} component": _reaction_signal(ds, bearing, "xy")[trace]}
+    return _reaction_signal(ds, bearing, trace)
+
+
 def plot_time_and_spectrum(ds: xr.Dataset, bearing: str = "B1", revolutions: float = 2,
-                           component: str = "load", n_harmonics: int = 5,
-                           log: bool = False) -> Figure:
+                           component: str | None = None, n_harmonics: int = 5,
+                           log: bool = False, *, signal: str = "projection") -> Figure:
     """Reaction of one bearing over ``revolutions`` pinion revolutions and its
     spectrum (paper Fig. 7).
 
-    Top: the time trace (``component``: "load" = along the static load direction,
-    the signal of the stored spectrum; "magnitude"; "xy" = both components, one
-    panel each). Middle: the amplitude spectrum (``bearing_spectrum``, mean value
-    left out) up to ``n_harmonics`` mesh harmonics, harmonics labelled. Bottom:
-    zooms on the rotation orders (f_r, 2f_r, 3f_r) and on f_m and 2f_m with their
-    sidebands labelled and the modulation indices m_1, m_2 in boxes.
+    ``signal``: the reaction signal whose spectrum and modulation indices are shown,
+    "projection" (on the static load direction: ``bearing_spectrum``,
+    ``modulation_index``, the paper's), "modulus" (|F|: ``bearing_spectrum_modulus``,
+    ``modulation_index_modulus``), "x" or "y" (``bearing_spectrum_xy``,
+    ``modulation_index_xy``); the figure's titles name it. In a Dataset without
+    these variables, modulus and components are computed from ``bearing_reaction``.
+    m_i = (A(i f_m − f_r) + A(i f_m + f_r)) / A(i f_m).
+
+    Top: the time trace (``component``, default that of ``signal``: "load" = along
+    the static load direction; "magnitude"; "xy" = both components, one panel
+    each; "x"; "y"). Middle: the amplitude spectrum (mean value left out) up to
+    ``n_harmonics`` mesh harmonics, harmonics labelled. Bottom: zooms on the
+    rotation orders (f_r, 2f_r, 3f_r) and on f_m and 2f_m with their sidebands
+    labelled and the modulation indices m_1, m_2 in boxes.
     """
     if "time" not in ds.dims:
         raise ValueError("plot_time_and_spectrum needs a single-speed Dataset (tgear.simulate)")
@@ -394,7 +557,8 @@ def plot_time_and_spectrum(ds: xr.Dataset, bearing: str = "B1", revolutions: flo
     fr = _rotation_frequency(ds)
     z1 = _teeth(ds)
     fm = z1 * fr
-    signals = _reaction_signal(ds, bearing, component)
+    order, amp, mi, what = _signal_lines(ds, bearing, signal)
+    signals = _signal_trace(ds, bearing, signal, component)
     rows = [[f"time{k}"] * 3 for k in range(len(signals))] + [["spec"] * 3, ["z0", "z1", "z2"]]
     ratios = [1.2 / len(signals)] * len(signals) + [1.0, 0.9]
     ratios = [max(r, 0.7) for r in ratios]
@@ -421,9 +585,6 @@ def plot_time_and_spectrum(ds: xr.Dataset, bearing: str = "B1", revolutions: flo
         for k in range(1, len(signals)):
             axd[f"time{k}"].sharex(axd["time0"])
 
-    spec = ds["bearing_spectrum"].sel(bearing=bearing)
-    order = spec["order"].values
-    amp = spec.values
     freq = order * fr
     ax = axd["spec"]
     band = (order > 0) & (order <= (n_harmonics + 0.5) * z1)
@@ -436,11 +597,10 @@ def plot_time_and_spectrum(ds: xr.Dataset, bearing: str = "B1", revolutions: flo
     ax.set_xlabel("frequency (Hz)")
     ax.set_ylabel("amplitude (N)")
     ax.grid(True, alpha=0.3)
-    ax.set_title(f"spectrum of the {bearing} reaction along its static load "
+    ax.set_title(f"spectrum of the {bearing} reaction, {what} "
                  f"(mean {amp[0]:.0f} N not shown; $f_m$ = {fm:.0f} Hz, $f_r$ = {fr:.2f} Hz)",
                  fontsize=10)
 
-    mi = (ds["modulation_index"].sel(bearing=bearing) if "modulation_index" in ds else None)
     zooms = [("z0", 0, "rotation orders (imbalance)"), ("z1", 1, "first mesh harmonic"),
              ("z2", 2, "second mesh harmonic")]
     for key, i, title in zooms:
@@ -472,7 +632,7 @@ def plot_time_and_spectrum(ds: xr.Dataset, bearing: str = "B1", revolutions: flo
     speed = _speed_of(ds)
     head = ds.attrs.get("title", "")
     model = ds.attrs.get("bearing_model")
-    line1 = (f"{head}\n" if head else "") + (f"bearing {bearing} at {speed:.0f} rpm "
+    line1 = (f"{head}\n" if head else "") + (f"{bearing} reaction, {what}, at {speed:.0f} rpm "
                                              f"($\\Omega_1$ = {speed * RPM_TO_RAD_S:.0f} rad/s)")
     if model:
         line1 += f", {model} bearing model"

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .config import Config
+from .iso_dynamic_factor import config_iso_factors, iso_dynamic_factor_for_config
 from .model import SHAFTS, build_model
 
 
@@ -16,10 +17,33 @@ def _table(rows, header):
     return "\n".join(out)
 
 
-def model_summary(config: Config, bearing_stiffness: float = 1e8) -> str:
-    """DOFs, masses, gear geometry and contact ratios, lowest shaft frequencies."""
+def iso_dynamic_factor_rows(config: Config,
+                            speed_rpm: float | None = None) -> list[tuple[str, str]]:
+    """Two (label, value) rows: ISO 6336-1 method B m_red, c_γα, n_E1, and N, K_v at a speed.
+
+    ``speed_rpm``: default the config's ``operating.speed_rpm``
+    (:func:`tgear.iso_dynamic_factor.iso_dynamic_factor_for_config`).
+    """
+    r = iso_dynamic_factor_for_config(config, speed_rpm)
+    cb = config_iso_factors(config)[2]
+    return [
+        ("ISO 6336-1 m_red / c_γα / n_E1",
+         f"{r.reduced_mass_g_mm:.2f} g/mm / {r.cgamma_alpha_N_mm_um:.2f} N/(mm·µm) "
+         f"(C_B = {cb:.3f}) / {r.resonance_speed_rpm:.0f} rpm"),
+        (f"ISO 6336-1 K_v at {r.speed_rpm:.1f} rpm",
+         f"N = {r.resonance_ratio:.3f}, K_v = {r.dynamic_factor:.3f} ({r.speed_range} range; "
+         f"N_S = {r.main_resonance_lower_limit:.2f}, B_p / B_f / B_k = "
+         f"{r.Bp:.3g} / {r.Bf:.3g} / {r.Bk:.3g})"),
+    ]
+
+
+def model_summary(config: Config, bearing_stiffness: float = 1e8,
+                  speed_rpm: float | None = None) -> str:
+    """DOFs, masses, gear geometry and contact ratios, ISO 6336-1 K_v at ``speed_rpm``
+    (default the config's), lowest shaft frequencies."""
     model = build_model(config)
     g = model.gear_pair
+    iso = iso_dynamic_factor_for_config(config, speed_rpm)  # the config's C_M, C_R, C_B
     lines = [f"tgear model: {config.title or config.source}", ""]
     lines.append(f"DOFs: {model.n_dof} ({', '.join(f'{k}: {s.n_nodes} nodes' for k, s in model.shafts.items())})")
     lines.append("Masses: " + ", ".join(f"{k} {m:.2f} kg" for k, m in model.masses.items()))
@@ -34,7 +58,8 @@ def model_summary(config: Config, bearing_stiffness: float = 1e8) -> str:
         ("base radii R_b1 / R_b2", f"{g.base_radius1 * 1e3:.3f} / {g.base_radius2 * 1e3:.3f} mm"),
         ("transverse base pitch", f"{g.base_pitch * 1e3:.4f} mm"),
         ("contact ratios ε_α / ε_β / ε_γ", f"{g.contact_ratio_profile:.4f} / {g.contact_ratio_overlap:.4f} / {g.contact_ratio_total:.4f}"),
-        ("ISO 6336 c′ / c_γα", f"{g.iso_cprime / 1e9:.3f} / {g.iso_cgamma_alpha / 1e9:.3f} N/(mm·µm)"),
+        ("ISO 6336 c′ / c_γα", f"{iso.cprime / 1e9:.3f} / {iso.cgamma_alpha / 1e9:.3f} N/(mm·µm)"),
+        *iso_dynamic_factor_rows(config, speed_rpm),
     ]
     lines += [f"  {k:32s} {v}" for k, v in geo]
     lines.append("")
@@ -59,7 +84,9 @@ def static_summary(model, res) -> str:
              f"  transmission error: mean {res.mean_transmission_error * 1e6:.3f} µm, "
              f"peak-to-peak {res.transmission_error_ptp * 1e6:.3f} µm",
              f"  mesh stiffness {res.mesh_stiffness_curve.min() / 1e6:.1f} .. "
-             f"{res.mesh_stiffness_curve.max() / 1e6:.1f} N/µm", ""]
+             f"{res.mesh_stiffness_curve.max() / 1e6:.1f} N/µm"]
+    lines += [f"  {k}: {v}" for k, v in iso_dynamic_factor_rows(model.config, res.speed_rpm)]
+    lines.append("")
     for s, (tx, ty) in res.shaft_tilts.items():
         lines.append(f"  {s} rigid-body tilts θx {tx * 1e6:.2f} µrad, θy {ty * 1e6:.2f} µrad")
     rows = [(b.name, f"{b.eccentricity_ratio:.4f}", f"{np.degrees(b.attitude_angle):.2f}",
