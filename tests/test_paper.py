@@ -1,8 +1,6 @@
-"""The paper studies (tgear.paper) in quick mode: files written, numbers finite.
-
-Sanity only (R >= 1, RMS > 0, modulation indices finite and >= 0): quick mode
-runs 2 transient revolutions at 16 steps per mesh period, so its values are not
-results; docs/paper.md discusses the full study.
+"""The paper studies (tgear.paper): the quick mode's files and the consistency of its
+numbers (quick values are not results), the report generated from them, and the
+paper's helix-angle trends measured with the config's own resolution.
 """
 
 import math
@@ -36,25 +34,59 @@ def test_quick_study_writes_every_file(quick_study):
     assert "QUICK MODE" in text and "m1 =" in text
 
 
-def test_quick_study_numbers_are_sane(quick_study):
+def test_quick_study_numbers_agree_with_its_files(quick_study):
+    """The summary's numbers are those of the saved files: R max and its speed per
+    angle from the sweep file; the Fig. 7 reading with the config's own imbalance
+    mass repeats the Fig. 7 runs exactly (same settings, other processes)."""
     out, res, _ = quick_study
     sweep = load_results(out / "fig5_helix_sweep.nc")
     assert set(sweep["helix_angle_deg"].values) == set(paper.HELIX_ANGLES_DEG)
-    assert sweep.sizes["speed_rpm"] == 4
     assert (sweep["status"].values == "ok").all()
-    R = sweep["dynamic_coefficient"].values
-    assert np.isfinite(R).all() and (R >= 1.0).all()
-    for var in ("bearing_reaction_rms", "bearing_reaction_rms_dynamic"):
-        v = sweep[var].values
-        assert np.isfinite(v).all() and (v > 0).all()
     for beta, e in res.sweep_numbers["angles"].items():
-        assert e["R_max"] >= 1.0 and math.isfinite(e["R_max_speed_rpm"])
-        assert e["B1"]["rms_mean_N"] > 0 and e["B2"]["rms_mean_N"] > 0
-    assert res.critical_speeds and all(c["speed_rpm"] > 0 for c in res.critical_speeds)
-    for name, e in res.fig7_numbers.items():
-        assert e["R"] >= 1.0 and e["rms_N"] > 0
-        assert all(math.isfinite(m) and m >= 0 for m in e["m"][:2]), name
-        assert e["harmonics_N"][0] > 0
+        R = sweep["dynamic_coefficient"].sel(helix_angle_deg=beta).values
+        assert e["R_max"] == R.max()
+        assert e["R_max_speed_rpm"] == float(sweep["speed_rpm"].values[np.argmax(R)])
+    own = paper.load_config(paper.BASE_CONFIG).operating.imbalance_mass
+    rows = paper.read_csv_rows(out / paper.READINGS_FILE)
+    for bm, case in (("linear", "a_spur_linear"), ("nonlinear", "b_spur_nonlinear")):
+        row = next(r for r in rows if r["bearing_model"] == bm
+                   and r["reading"] == f"imbalance on the {own} mass")
+        m = res.fig7_numbers[case]["m"]
+        assert (row["projection_m1"], row["projection_m2"]) == pytest.approx(m[:2], rel=1e-12)
+
+
+def test_report_is_generated_from_the_files(quick_study, tmp_path):
+    """tgear paper --report writes the Markdown page; its Fig. 7 table carries the
+    numbers of fig7_lines.csv; a folder without a study is refused (exit 2)."""
+    from tgear.cli import main
+    out, res, _ = quick_study
+    md = tmp_path / "paper.md"
+    assert main(["paper", "--report", str(out), "--md", str(md)]) == 0
+    text = md.read_text()
+    e = res.fig7_numbers["b_spur_nonlinear"]
+    assert f"| {e['m'][0]:.4f} | {e['m'][1]:.4f} |" in text
+    assert "## Comparison with the paper's statements" in text
+    assert main(["paper", "--report", str(tmp_path)]) == 2
+
+
+@pytest.mark.slow
+def test_helix_angle_lowers_R_and_the_bearing_vibration():
+    """The paper's Figs. 5 and 6 statements, measured with the config's time step and
+    steady state (reduced structure, 24 kHz) at four speeds across the range: β_b = 10°
+    lowers the mean R by at least 15 % and the mean dynamic (mean-removed) RMS of
+    bearings 1 and 2 by at least 30 % against the spur (measured at these speeds: R
+    −33 %, dynamic RMS −61 % and −58 %; the full study in docs/paper.md)."""
+    from tgear import build_model, sweep
+    speeds = [2000.0, 3500.0, 5000.0, 6500.0]
+    out = {}
+    for beta in (0.0, 10.0):
+        cfg = paper._config(beta, {"solver.reduction_cutoff_kHz": 24.0})
+        ds = sweep(build_model(cfg), speeds, "nonlinear", imbalance=False)
+        out[beta] = (float(ds["dynamic_coefficient"].mean()),
+                     ds["bearing_reaction_rms_dynamic"].sel(bearing=["B1", "B2"]).mean("speed_rpm").values)
+    (R0, d0), (R10, d10) = out[0.0], out[10.0]
+    assert R10 <= 0.85 * R0, (R0, R10)
+    assert np.all(d10 <= 0.7 * d0), (d0, d10)
 
 
 def test_existing_output_needs_force(quick_study):

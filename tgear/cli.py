@@ -261,6 +261,8 @@ def cmd_demo(args) -> int:
 
 def cmd_paper(args) -> int:
     import time
+    if args.report:
+        return _paper_report(args)
     from .paper import paper_studies
     t0 = time.time()
     bars = {}
@@ -285,6 +287,23 @@ def cmd_paper(args) -> int:
             b.close()
     print(res.summary, end="")
     print(f"wrote {len(res.files)} files to {args.out}/ in {time.time() - t0:.1f} s")
+    return 0
+
+
+def _paper_report(args) -> int:
+    """``tgear paper --report DIR [--md FILE]``: docs/paper.md from a full run's files."""
+    from .paper_report import paper_markdown
+    src = Path(args.report)
+    if not (src / "study.json").is_file():
+        print(f"tgear paper: {src} holds no study (study.json missing): run tgear paper "
+              f"--out {src} first", file=sys.stderr)
+        return 2
+    text = paper_markdown(src)
+    if args.md:
+        Path(args.md).write_text(text)
+        print(f"wrote {args.md} from {src}/")
+    else:
+        print(text, end="")
     return 0
 
 
@@ -395,6 +414,11 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--workers", type=int, default=1, help="local worker processes (spawn)")
     sp.add_argument("--force", action="store_true", help="overwrite existing files")
     sp.add_argument("--quiet", action="store_true", help="no progress output")
+    sp.add_argument("--report", default=None, metavar="DIR",
+                    help="compute nothing: write the Markdown report (docs/paper.md) of the "
+                         "full run in DIR")
+    sp.add_argument("--md", default=None, metavar="FILE",
+                    help="with --report: write to FILE instead of standard output")
     sp.set_defaults(func=cmd_paper)
     sp = sub.add_parser("config-doc", help="print the config reference (Markdown)")
     sp.set_defaults(func=cmd_config_doc)

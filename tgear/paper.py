@@ -92,19 +92,21 @@ _CRITICAL_FIELDS = ["helix_angle_deg", "speed_rpm", "mode", "harmonic", "frequen
 class StudyPlan:
     """Resolution and transient settings of the studies.
 
-    ``None`` in a transient setting means the config's ``[solver]`` value
-    (max_transient_revolutions = 20, record_revolutions = 2, steady_tolerance
-    = 0.005 for the paper configs).
+    ``None`` means the config's ``[solver]`` value: for the steps per mesh period
+    the config's count raised to keep Δt ≤ ``max_time_step_us``
+    (:func:`tgear.dynamics.steps_per_mesh_at`: 128 and 8 µs for the paper
+    configs), for the transient max_transient_revolutions = 20,
+    record_revolutions = 2, steady_tolerance = 0.005.
     """
 
     speeds_rpm: tuple
     helix_angles_deg: tuple = HELIX_ANGLES_DEG
-    sweep_steps_per_mesh: int = 32
+    sweep_steps_per_mesh: int | None = None
     sweep_max_transient_revolutions: float | None = None
     sweep_record_revolutions: float | None = None
     sweep_imbalance: bool = False
     fig7_speed_rpm: float = FIG7_SPEED_RPM
-    fig7_steps_per_mesh: int = 32
+    fig7_steps_per_mesh: int | None = None
     fig7_max_transient_revolutions: float | None = None
     fig7_record_revolutions: float | None = 2.0
     checks: bool = True
@@ -128,9 +130,9 @@ def _drop_none(**kw) -> dict:
 
 def study_plan(quick: bool = False, *, n_speeds: int | None = None,
                steps_per_mesh: int | None = None) -> StudyPlan:
-    """The full plan (the config's [sweep] speeds, 32 steps per mesh period, the
-    config's transient criterion) or the quick one (4 speeds, 16 steps per mesh,
-    2 transient + 1 recorded revolutions, no checks: a smoke test, not results)."""
+    """The full plan (the config's [sweep] speeds, its time step and transient
+    criterion) or the quick one (4 speeds, 16 steps per mesh, 2 transient + 1
+    recorded revolutions, no checks: a smoke test, not results)."""
     sw = load_config(BASE_CONFIG).sweep
     if quick:
         n = n_speeds or 4
@@ -141,31 +143,36 @@ def study_plan(quick: bool = False, *, n_speeds: int | None = None,
                          fig7_max_transient_revolutions=2.0, fig7_record_revolutions=1.0,
                          checks=False, quick=True, finite_speeds_rpm=())
     n = n_speeds or sw.n_speeds
-    spm = steps_per_mesh or 32
     return StudyPlan(speeds_rpm=tuple(np.linspace(sw.speed_min, sw.speed_max, n)),
-                     sweep_steps_per_mesh=spm, fig7_steps_per_mesh=spm)
+                     sweep_steps_per_mesh=steps_per_mesh, fig7_steps_per_mesh=steps_per_mesh)
 
 
-def _config(helix_angle_deg: float):
-    return load_config(BASE_CONFIG).with_overrides({"gear.base_helix_angle_deg": float(helix_angle_deg)})
+def _config(helix_angle_deg: float, overrides=None):
+    """The paper config at a base helix angle; each run on the fastest engine that
+    applies (``solver.engine = "compiled"``: the compiled steps for a transient, the
+    one-speed driver where they do not apply, e.g. the shooting steady state)."""
+    return load_config(BASE_CONFIG).with_overrides({
+        "gear.base_helix_angle_deg": float(helix_angle_deg), "solver.engine": "compiled",
+        **(overrides or {})})
 
 
 # --------------------------------------------------------------------------- computing
 
 def critical_speeds(helix_angle_deg: float, speed_range_rpm, *, share_threshold=SHARE_THRESHOLD,
-                    harmonics=CRITICAL_HARMONICS) -> list[dict]:
+                    harmonics=CRITICAL_HARMONICS, overrides=None) -> list[dict]:
     """Tooth critical speeds (rpm) in ``speed_range_rpm`` for a base helix angle.
 
     The model is linearised at the middle of the range (the bearing coefficients
     move the tooth modes by < 1 % over 1500-7500 rpm on the paper's sets). A mode
     counts when its mesh strain-energy share is ≥ ``share_threshold``; it gives
     Ω1 = 60 f_k / (n Z1) rpm for each mesh harmonic n in ``harmonics``.
+    ``overrides``: further config overrides (e.g. the drive line's inertias).
     """
     from .model import build_model
     from .modal import modal
 
     lo, hi = float(min(speed_range_rpm)), float(max(speed_range_rpm))
-    model = build_model(_config(helix_angle_deg))
+    model = build_model(_config(helix_angle_deg, overrides))
     res = modal(model, 0.5 * (lo + hi), share_threshold=share_threshold)
     rows = [dict(helix_angle_deg=float(helix_angle_deg), speed_rpm=float(r[0]), mode=int(r[1]),
                  harmonic=int(r[2]), frequency_hz=float(r[3]), mesh_energy_share=float(r[4]))
@@ -180,7 +187,7 @@ def helix_sweep(plan: StudyPlan, *, executor=None, progress=None) -> xr.Dataset:
     opts = plan.sweep_options()
     if executor is not None:
         opts["executor"] = executor
-    ds = parameter_sweep(load_config(BASE_CONFIG), "helix_angle_deg", list(plan.helix_angles_deg),
+    ds = parameter_sweep(_config(0.0), "helix_angle_deg", list(plan.helix_angles_deg),
                          list(plan.speeds_rpm), "nonlinear", progress=progress, **opts)
     ds.attrs["title"] = "Paper gear set, base helix angle 0/5/10 deg (Figs. 4-6)"
     ds.attrs["imbalance"] = int(plan.sweep_imbalance)
@@ -218,7 +225,89 @@ def fig7_runs(plan: StudyPlan, *, executor=None, progress=None) -> dict[str, xr.
     return out
 
 
-def finite_variant(speeds_rpm=FINITE_SPEEDS_RPM, *, steps_per_mesh=32,
+#: motor and brake (propeller) inertias (kg·m²) of the drive-line table: none (the
+#: configs' choice, the paper gives none) and representative values
+DRIVELINE_INERTIAS = ((0.0, 0.0), (0.5, 5.0))
+DRIVELINE_FILE = "driveline_critical_speeds.csv"
+
+
+def driveline_critical_speeds(speed_range_rpm, inertias=DRIVELINE_INERTIAS,
+                              helix_angle_deg: float = 0.0) -> list[dict]:
+    """:func:`critical_speeds` of the spur set with each (motor, brake) inertia pair
+    lumped on the end nodes' θ_z: how much the tooth critical speeds depend on the
+    drive line's ends, which the paper does not give."""
+    rows = []
+    for motor, brake in inertias:
+        over = {"couplings.motor_inertia_kg_m2": float(motor),
+                "couplings.brake_inertia_kg_m2": float(brake)}
+        for r in critical_speeds(helix_angle_deg, speed_range_rpm, overrides=over):
+            rows.append(dict(motor_inertia_kg_m2=float(motor), brake_inertia_kg_m2=float(brake), **r))
+    return rows
+
+
+#: readings of the paper's Fig. 7 imbalance and errors (name -> config overrides),
+#: each run for the spur set with linear and nonlinear bearings at the Fig. 7 speed
+FIG7_READINGS = {
+    "imbalance on the body mass": {"operating.imbalance_mass": "body"},
+    "imbalance on the rotor mass": {"operating.imbalance_mass": "rotor"},
+    "body imbalance + 2 µm pinion run-out": {"operating.imbalance_mass": "body",
+                                             "gear.runout_pinion_um": 2.0},
+}
+READINGS_FILE = "fig7_readings.csv"
+#: the paper's Fig. 7 indices of bearing 1 (read from its text)
+PAPER_FIG7_INDICES = {"linear": (0.07, 0.15), "nonlinear": (0.2, 0.15)}
+
+
+def _reading_row(name, bearing_model, ds, bearing="B1") -> dict:
+    """m_1, m_2 of ``bearing`` on each signal (projection on the static load, modulus,
+    x, y), of the mesh force and of the transmission error; R and the RMS."""
+    row = dict(reading=name, bearing_model=bearing_model, R=float(ds["dynamic_coefficient"]),
+               B1_rms_dynamic_N=float(ds["bearing_reaction_rms_dynamic"].sel(bearing=bearing)))
+    sel = {"projection": ds["modulation_index"].sel(bearing=bearing),
+           "modulus": ds["modulation_index_modulus"].sel(bearing=bearing),
+           "x": ds["modulation_index_xy"].sel(bearing=bearing, axis="x"),
+           "y": ds["modulation_index_xy"].sel(bearing=bearing, axis="y"),
+           "mesh_force": ds["mesh_force_modulation_index"],
+           "transmission_error": ds["transmission_error_modulation_index"]}
+    for signal, m in sel.items():
+        for i in (1, 2):
+            row[f"{signal}_m{i}"] = float(m.sel(harmonic=i))
+    return row
+
+
+def _reading_run(name, overrides, bearing_model, speed_rpm, options):
+    """One Fig. 7 reading (module level: it runs in worker processes too)."""
+    from .model import build_model
+    from .sweep import simulate
+    ds = simulate(build_model(_config(0.0, overrides)), speed_rpm, bearing_model, **options)
+    return _reading_row(name, bearing_model, ds)
+
+
+def fig7_readings(plan: StudyPlan, readings=None, *, executor=None, progress=None) -> list[dict]:
+    """The Fig. 7 spur cases (linear and nonlinear bearings) under each reading of
+    :data:`FIG7_READINGS`: one row per (reading, bearing model) with the indices on
+    every signal (:func:`_reading_row`)."""
+    readings = FIG7_READINGS if readings is None else readings
+    opts = plan.fig7_options()
+    jobs = [(name, over, bm, plan.fig7_speed_rpm, opts) for name, over in readings.items()
+            for bm in ("linear", "nonlinear")]
+    if executor is not None:
+        futures = [executor.submit(_reading_run, *job) for job in jobs]
+        rows = []
+        for k, f in enumerate(futures):
+            rows.append(f.result())
+            if progress is not None:
+                progress(k + 1, len(jobs), plan.fig7_speed_rpm)
+        return rows
+    rows = []
+    for k, job in enumerate(jobs):
+        rows.append(_reading_run(*job))
+        if progress is not None:
+            progress(k + 1, len(jobs), plan.fig7_speed_rpm)
+    return rows
+
+
+def finite_variant(speeds_rpm=FINITE_SPEEDS_RPM, *, steps_per_mesh=None,
                    max_transient_revolutions=None, record_revolutions=None, overrides=None,
                    executor=None, progress=None) -> xr.Dataset:
     """The spur set with short and with finite bearings: R and bearing RMS vs speed.
@@ -252,7 +341,7 @@ def finite_variant(speeds_rpm=FINITE_SPEEDS_RPM, *, steps_per_mesh=32,
                     combine_attrs="override")
     out = out.assign_coords(bearing_type=["short", "finite"])
     out.attrs = {"title": "Paper spur set, short vs finite bearings (finite variant)",
-                 "imbalance": 0, "steps_per_mesh": int(steps_per_mesh)}
+                 "imbalance": 0, "steps_per_mesh": int(steps_per_mesh or 0)}
     return out
 
 
@@ -318,15 +407,17 @@ def _checks(plan: StudyPlan, sweep: xr.Dataset, progress=None) -> list[dict]:
     rest = good[good != peak]
     mid = 0.5 * (speeds[0] + speeds[-1])
     check_speeds = [peak] + ([float(rest[np.argmin(np.abs(rest - mid))])] if rest.size else [])
+    from .dynamics import steps_per_mesh_at
     model = build_model(_config(0.0))
     rows = []
-    spm0 = plan.sweep_steps_per_mesh
     base = plan.sweep_options()
     jobs = []
     for speed in check_speeds:
+        spm0 = plan.sweep_steps_per_mesh or steps_per_mesh_at(model, speed)
         jobs += [("time step", speed, spm0 // 2), ("time step (sweep value)", speed, spm0),
                  ("time step", speed, spm0 * 2)]
-    jobs.append(("no imbalance (Fig. 7 b without it)", plan.fig7_speed_rpm, plan.fig7_steps_per_mesh))
+    jobs.append(("no imbalance (Fig. 7 b without it)", plan.fig7_speed_rpm,
+                 plan.fig7_steps_per_mesh or steps_per_mesh_at(model, plan.fig7_speed_rpm)))
     for k, (what, speed, spm) in enumerate(jobs):
         if what.startswith("no imbalance"):
             opts = {**plan.fig7_options(), "imbalance": False}
@@ -340,7 +431,7 @@ def _checks(plan: StudyPlan, sweep: xr.Dataset, progress=None) -> list[dict]:
                 continue
             ds = simulate(model, speed, "nonlinear", **opts)
         rows.append(dict(check=what, helix_angle_deg=0.0, speed_rpm=float(speed),
-                         steps_per_mesh=int(opts["steps_per_mesh"]),
+                         steps_per_mesh=int(spm),
                          imbalance=int(opts["imbalance"]),
                          R=float(ds["dynamic_coefficient"]),
                          B1_rms_N=float(ds["bearing_reaction_rms"].sel(bearing="B1")),
@@ -477,6 +568,14 @@ def _f(v, fmt="{:.3f}"):
     return "nan" if v is None or not np.isfinite(v) else fmt.format(v)
 
 
+def _steps_text(steps_per_mesh) -> str:
+    if steps_per_mesh:
+        return f"{steps_per_mesh} steps/mesh period"
+    solver = load_config(BASE_CONFIG).solver
+    bound = f", Δt ≤ {solver.max_time_step * 1e6:g} µs" if solver.max_time_step else ""
+    return f"the config's time step ({solver.steps_per_mesh} steps/mesh period{bound})"
+
+
 def summary_text(plan: StudyPlan, sweep_nums: dict, fig7_nums: dict, checks: list[dict],
                  wall_s: float | None = None, max_transient: float | None = None,
                  record: float | None = None) -> str:
@@ -488,12 +587,12 @@ def summary_text(plan: StudyPlan, sweep_nums: dict, fig7_nums: dict, checks: lis
     sp = np.asarray(plan.speeds_rpm)
     L.append(f"Figs. 4-6: {len(sp)} speeds {sp[0]:.0f}-{sp[-1]:.0f} rpm, base helix angles "
              f"{', '.join(f'{b:g}' for b in plan.helix_angles_deg)} deg, nonlinear bearings, "
-             f"imbalance {'on' if plan.sweep_imbalance else 'off'}, {plan.sweep_steps_per_mesh} "
-             f"steps/mesh period, transient cap "
+             f"imbalance {'on' if plan.sweep_imbalance else 'off'}, {_steps_text(plan.sweep_steps_per_mesh)}, "
+             f"transient cap "
              f"{_f(plan.sweep_max_transient_revolutions or max_transient, '{:g}')} rev, "
              f"record {_f(plan.sweep_record_revolutions or record, '{:g}')} rev")
     L.append(f"Fig. 7: {plan.fig7_speed_rpm:.2f} rpm (525 rad/s), imbalance 0.2 mm on pinion and "
-             f"gear, {plan.fig7_steps_per_mesh} steps/mesh period, transient cap "
+             f"gear, {_steps_text(plan.fig7_steps_per_mesh)}, transient cap "
              f"{_f(plan.fig7_max_transient_revolutions or max_transient, '{:g}')} rev, record "
              f"{_f(plan.fig7_record_revolutions or record, '{:g}')} rev")
     if wall_s is not None:
@@ -699,6 +798,40 @@ def _write_rows(path: Path, rows: list[dict], force: bool, fields=None) -> Path:
     return path
 
 
+def read_csv_rows(path: Path) -> list[dict]:
+    """Rows of a study CSV, numbers as floats (text fields kept)."""
+    def value(v):
+        try:
+            return float(v)
+        except ValueError:
+            return v
+    with open(path, newline="") as fh:
+        return [{k: value(v) for k, v in r.items()} for r in csv.DictReader(fh)]
+
+
+def readings_text(rows: list[dict]) -> str:
+    """The Fig. 7 readings table of ``summary.txt``."""
+    L = ["Fig. 7 readings, bearing B1 at 525 rad/s: m1 / m2 on each signal "
+         "(paper: 0.07 / 0.15 linear, 0.2 / 0.15 nonlinear)"]
+    for r in rows:
+        sig = "; ".join(f"{s} {r[f'{s}_m1']:.3g} / {r[f'{s}_m2']:.3g}"
+                        for s in ("projection", "modulus", "x", "y", "mesh_force",
+                                  "transmission_error"))
+        L.append(f"  {r['reading']}, {r['bearing_model']}: {sig}")
+    return "\n".join(L) + "\n"
+
+
+def driveline_text(rows: list[dict]) -> str:
+    """The drive-line table of ``summary.txt``: critical speeds per end inertia pair."""
+    L = ["Tooth critical speeds (spur) with motor / brake inertias (kg·m²)"]
+    pairs = sorted({(r["motor_inertia_kg_m2"], r["brake_inertia_kg_m2"]) for r in rows})
+    for m, b in pairs:
+        cs = ", ".join(f"{r['speed_rpm']:.0f} ({r['frequency_hz']:.0f} Hz, n = {r['harmonic']:.0f})"
+                       for r in rows if (r["motor_inertia_kg_m2"], r["brake_inertia_kg_m2"]) == (m, b))
+        L.append(f"  {m:g} / {b:g}: {cs or 'none in range'}")
+    return "\n".join(L) + "\n"
+
+
 def _read_checks(path: Path) -> list[dict]:
     with open(path, newline="") as fh:
         rows = list(csv.DictReader(fh))
@@ -756,7 +889,7 @@ class PaperResults:
 
 def _outputs(plan: StudyPlan) -> list[str]:
     names = [f"{SWEEP_FILE}.nc", f"{SWEEP_FILE}.csv", CRITICAL_FILE, "fig7_lines.csv", "summary.txt",
-             STUDY_FILE]
+             STUDY_FILE, DRIVELINE_FILE, READINGS_FILE]
     names += [f"fig7_{n}.nc" for n in FIG7_CASES]
     if plan.checks:
         names.append(CHECKS_FILE)
@@ -781,10 +914,14 @@ def _fig7_rows(fnums: dict) -> list[dict]:
 
 
 def write_report(out_dir, plan: StudyPlan, sweep, crit, runs, checks, *, wall_time_s=None,
-                 force=False):
+                 force=False, machine=None):
     """The derived files: ``fig7_lines.csv``, the PNG figures, ``study.json`` (the
-    plan and the wall time) and ``summary.txt``. Returns (files, sweep numbers,
-    Fig. 7 numbers, summary text)."""
+    plan, the wall time and the machine that computed it: ``machine``, default
+    this one's :func:`tgear.bench.machine_info`) and ``summary.txt``. Returns
+    (files, sweep numbers, Fig. 7 numbers, summary text)."""
+    if machine is None:
+        from .bench import machine_info
+        machine = machine_info()
     import matplotlib
     matplotlib.use("Agg", force=False)
     out = Path(out_dir)
@@ -796,12 +933,16 @@ def write_report(out_dir, plan: StudyPlan, sweep, crit, runs, checks, *, wall_ti
     info = out / STUDY_FILE
     if info.exists() and not force:
         raise FileExistsError(f"{info} exists: pass --force to overwrite")
-    info.write_text(json.dumps({"plan": asdict(plan), "wall_time_s": wall_time_s}, indent=1) + "\n")
+    info.write_text(json.dumps({"plan": asdict(plan), "wall_time_s": wall_time_s,
+                                "machine": machine}, indent=1) + "\n")
     files.append(info)
     max_tr = load_config(BASE_CONFIG).solver.max_transient_revolutions
     rec = load_config(BASE_CONFIG).solver.record_revolutions
     text = summary_text(plan, snums, fnums, checks, wall_s=wall_time_s, max_transient=max_tr,
                         record=rec)
+    for name, fn in ((READINGS_FILE, readings_text), (DRIVELINE_FILE, driveline_text)):
+        if (out / name).exists():
+            text += "\n" + fn(read_csv_rows(out / name))
     summary_path = out / "summary.txt"
     if summary_path.exists() and not force:
         raise FileExistsError(f"{summary_path} exists: pass --force to overwrite")
@@ -817,9 +958,9 @@ def rebuild_report(out_dir, *, plan: StudyPlan | None = None, wall_time_s=None) 
     out = Path(out_dir)
     sweep, crit, runs = _load_saved(out)
     info = out / STUDY_FILE
+    saved = json.loads(info.read_text()) if info.exists() else {}
     if plan is None or wall_time_s is None:
         if info.exists():
-            saved = json.loads(info.read_text())
             plan = plan or StudyPlan(**{k: tuple(v) if isinstance(v, list) else v
                                         for k, v in saved["plan"].items()})
             wall_time_s = wall_time_s if wall_time_s is not None else saved.get("wall_time_s")
@@ -827,7 +968,7 @@ def rebuild_report(out_dir, *, plan: StudyPlan | None = None, wall_time_s=None) 
             raise FileNotFoundError(f"{info} does not exist: pass plan=")
     checks = _read_checks(out / CHECKS_FILE) if (out / CHECKS_FILE).exists() else []
     return write_report(out, plan, sweep, crit, runs, checks, wall_time_s=wall_time_s,
-                        force=True)[3]
+                        force=True, machine=saved.get("machine", {}))[3]
 
 
 def paper_studies(out_dir, *, quick: bool = False, workers: int = 1, progress=None,
@@ -859,6 +1000,7 @@ def paper_studies(out_dir, *, quick: bool = False, workers: int = 1, progress=No
     for k, beta in enumerate(plan.helix_angles_deg):
         crit += critical_speeds(beta, plan.speeds_rpm)
         stage("critical speeds")(k + 1, len(plan.helix_angles_deg))
+    driveline = driveline_critical_speeds(plan.speeds_rpm)
 
     executor = None
     if workers and workers > 1:
@@ -867,6 +1009,7 @@ def paper_studies(out_dir, *, quick: bool = False, workers: int = 1, progress=No
     try:
         sweep = helix_sweep(plan, executor=executor, progress=stage("Figs. 4-6 sweep"))
         runs = fig7_runs(plan, executor=executor, progress=stage("Fig. 7 runs"))
+        readings = fig7_readings(plan, executor=executor, progress=stage("Fig. 7 readings"))
         finite = (finite_variant(plan.finite_speeds_rpm, steps_per_mesh=plan.sweep_steps_per_mesh,
                                  max_transient_revolutions=plan.sweep_max_transient_revolutions,
                                  record_revolutions=plan.sweep_record_revolutions,
@@ -882,6 +1025,8 @@ def paper_studies(out_dir, *, quick: bool = False, workers: int = 1, progress=No
     write_summary_csv(sweep, csv_path)
     files.append(csv_path)
     files.append(_write_rows(out / CRITICAL_FILE, crit, force, fields=_CRITICAL_FIELDS))
+    files.append(_write_rows(out / DRIVELINE_FILE, driveline, force))
+    files.append(_write_rows(out / READINGS_FILE, readings, force))
     for name, ds in runs.items():
         files.append(save_results(ds, out / f"fig7_{name}.nc", force=force))
     if plan.checks:

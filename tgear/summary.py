@@ -6,6 +6,7 @@ import numpy as np
 
 from .config import Config
 from .iso_dynamic_factor import config_iso_factors, iso_dynamic_factor_for_config
+from .loads import Imbalance, body_center_node
 from .model import SHAFTS, build_model
 
 
@@ -37,6 +38,32 @@ def iso_dynamic_factor_rows(config: Config,
     ]
 
 
+def excitation_lines(model, speed_rpm: float | None = None) -> list[str]:
+    """The imbalance force m e Ω² of each body at ``speed_rpm`` (default the config's),
+    with the mass it offsets and where e comes from, and the run-outs."""
+    op, g = model.config.operating, model.config.gear
+    speed = op.speed if speed_rpm is None else float(speed_rpm)
+    rows = Imbalance(model, speed * np.pi / 30).rows
+    amp = {node: a for node, _, a, _, _ in rows}
+    out = [f"Excitations at {speed:.1f} rpm"]
+    for who, shaft, w in (("pinion", "pinion_shaft", speed * np.pi / 30),
+                          ("gear", "gear_shaft", speed * np.pi / 30 * model.gear_pair.z1
+                           / model.gear_pair.z2)):
+        e = getattr(op, f"imbalance_{who}")
+        grade = getattr(op, f"balance_grade_{who}")
+        src = (f"from G {grade * 1e3:g} mm/s at {op.speed:.1f} rpm" if grade is not None
+               else "imbalance_" + who + "_mm")
+        m = model.imbalance_mass(shaft)
+        force = amp.get(body_center_node(model, shaft), 0.0)
+        out.append(f"  {who} imbalance: e = {e * 1e3:.4g} mm ({src}) on m = {m:.2f} kg "
+                   f"({op.imbalance_mass}): m e Ω² = {force:.1f} N at {w * 30 / np.pi:.1f} rpm")
+        run = getattr(g, f"runout_{who}")
+        if run > 0:
+            out.append(f"  {who} run-out: e = {run * 1e6:.3g} µm at "
+                       f"{getattr(g, f'runout_phase_{who}'):g}°, once per {who} revolution")
+    return out
+
+
 def model_summary(config: Config, bearing_stiffness: float = 1e8,
                   speed_rpm: float | None = None) -> str:
     """DOFs, masses, gear geometry and contact ratios, ISO 6336-1 K_v at ``speed_rpm``
@@ -62,6 +89,8 @@ def model_summary(config: Config, bearing_stiffness: float = 1e8,
         *iso_dynamic_factor_rows(config, speed_rpm),
     ]
     lines += [f"  {k:32s} {v}" for k, v in geo]
+    lines.append("")
+    lines += excitation_lines(model, speed_rpm)
     lines.append("")
     rows = []
     for s in SHAFTS:
