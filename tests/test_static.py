@@ -376,3 +376,16 @@ def test_rigid_body_position_solves_each_shafts_equations(spur):
         R = rigid_modes(model, shaft)
         g = R.T @ (F_ext - f_mesh - model.K_dense @ X + Fb)
         assert np.abs(g).max() < 1e-9 * np.abs(R.T @ (F_ext - f_mesh)).max(), shaft
+
+
+def test_static_converges_on_a_model_ten_thousand_times_stiffer():
+    """E × 1e4 (shafts and, with the Weber law, the teeth 1e4 × stiffer): the residual
+    of the static Newton cannot fall below its round-off floor 16 ε |K| |U|, which the
+    convergence test now accepts; the solution balances the torque: the mesh force is
+    C_m / (R_b1 cos β_b) within 1e-6 (the body's rigid rotation carries the torque)."""
+    import math
+    model = build_model(tgear.load_config("paper_spur", overrides={"material.youngs_modulus_MPa": 2.1e9}))
+    st = solve_static(model, SPEED, n_positions=4)
+    pair = model.gear_pair
+    nominal = 255.0 / (pair.base_radius1 * math.cos(pair.base_helix_angle))
+    assert st.mesh_force == pytest.approx(nominal, rel=1e-6)

@@ -83,3 +83,35 @@ def parse_speeds(text: str) -> np.ndarray:
     except ValueError:
         raise ConfigError(f"--speeds-rpm {text!r}: expected START:STOP:STEP with STEP > 0 and "
                           "STOP >= START, or a comma-separated list of speeds") from None
+
+
+def render_gallery(sweep_file, img_dir, *, speed_rpm: float = 525.0 * 30.0 / np.pi,
+                   dpi: int = 80) -> list[Path]:
+    """The README gallery: ``img_dir/demo_*.png`` from a ``make demo`` sweep file
+    (R, RMS reactions, the B1 waterfall) and from runs of the embedded configs at
+    ``speed_rpm`` (default the paper's Fig. 7 speed): the B1 trace and spectrum and
+    the orbits (``paper_spur``), the quasi-static TE (``paper_spur``) and the
+    loaded contact lines (``paper_helical``)."""
+    import matplotlib
+    matplotlib.use("Agg", force=False)
+    from .config import load_config
+    from .model import build_model
+    from .plots_linear import plot_load_distribution, plot_transmission_error
+    from .results import load_results
+    from .static import solve_static
+    from .sweep import simulate
+    sweep = load_results(sweep_file)
+    spur = build_model(load_config("paper_spur"))
+    run = simulate(spur, speed_rpm, "nonlinear")
+    helical = build_model(load_config("paper_helical"))
+    figs = {"demo_dynamic_coefficient": plots.plot_dynamic_coefficient(sweep),
+            "demo_bearing_rms": plots.plot_bearing_rms(sweep),
+            "demo_waterfall_B1": plots.plot_waterfall(sweep, bearing="B1"),
+            "demo_time_spectrum_B1": plots.plot_time_and_spectrum(run, bearing="B1", log=True),
+            "demo_orbits": plots.plot_orbits(run),
+            "demo_te": plot_transmission_error(solve_static(spur, speed_rpm), "paper_spur"),
+            "demo_load_helical": plot_load_distribution(solve_static(helical, speed_rpm),
+                                                        helical)}
+    img = Path(img_dir)
+    return [p for name, fig in figs.items()
+            for p in plots.save_figure(fig, img / name, formats=("png",), dpi=dpi)]
