@@ -99,7 +99,8 @@ def test_spur_entry_overshoot_converges_with_the_time_step():
         Rs.append(traj.mesh_force_peak / s.static.mesh_force)
     assert max(Rs) / min(Rs) - 1 < 2e-2, Rs
     k = spur.mesh.stiffness_curve(np.linspace(0, spur.mesh.mesh_angle, 400))
-    assert Rs[-1] == pytest.approx(k.max() / k.min(), rel=1e-1)
+    assert k.max() / k.min() == pytest.approx(1.75, rel=1e-9)       # ISO: 2 × 0.875 c′ / c′
+    assert Rs[-1] == pytest.approx(1.75, rel=1e-1)
 
 
 def test_contact_events_never_make_near_zero_sub_steps():
@@ -189,9 +190,11 @@ def test_journal_at_clearance_raises_with_bearing_and_speed(spur):
 
 
 def test_sweep_records_failed_speed_and_goes_on():
-    """0.5 m of pinion imbalance (an absurd value, to force a failure): carried at 1000 rpm (16 kN), beyond the film's
-    capacity at 3000 rpm (150 kN): the second speed fails, with its message."""
-    cfg = tgear.load_config("paper_spur", overrides={"operating.imbalance_pinion_mm": 500.0})
+    """0.5 m of pinion imbalance on the body's mass (an absurd value, to force a failure):
+    carried at 1000 rpm (16 kN), beyond the film's capacity at 3000 rpm (150 kN): the
+    second speed fails, with its message."""
+    cfg = tgear.load_config("paper_spur", overrides={"operating.imbalance_pinion_mm": 500.0,
+                                                     "operating.imbalance_mass": "body"})
     model = build_model(cfg)
     calls = []
     ds = sweep(model, [1000.0, 3000.0], "nonlinear", steps_per_mesh=16, max_transient_revolutions=1,

@@ -22,7 +22,7 @@ def _force(model, shaft, speed=SPEED):
 def test_rotor_mass_is_shaft_plus_body():
     """'rotor': the whole rotating assembly's mass (1ᵀ M 1 on the shaft's u_x, which
     counts the lumped body once), larger than the body's; the force scales with it."""
-    body = build_model(load_config("paper_spur"))
+    body = build_model(load_config("paper_spur", overrides={"operating.imbalance_mass": "body"}))
     rotor = build_model(load_config("paper_spur", overrides={"operating.imbalance_mass": "rotor"}))
     for shaft in ("pinion_shaft", "gear_shaft"):
         r = np.zeros(rotor.n_dof)
@@ -51,8 +51,12 @@ def test_balance_grade_gives_e_at_the_operating_speed():
 
 
 def test_info_prints_each_imbalance_force():
+    """The printed forces are m e Ω² by hand (the rotor masses of the paper config)."""
     model = build_model(load_config("paper_spur", overrides={"gear.runout_pinion_um": 2.0}))
+    assert model.config.operating.imbalance_mass == "rotor"
     text = "\n".join(excitation_lines(model))
-    assert f"m e Ω² = {_force(model, 'pinion_shaft'):.1f} N" in text
-    assert f"m e Ω² = {_force(model, 'gear_shaft'):.1f} N" in text
+    w1 = SPEED * math.pi / 30
+    for shaft, w in (("pinion_shaft", w1), ("gear_shaft", w1 * 26 / 157)):
+        force = float(model.masses[shaft]) * 0.2e-3 * w * w
+        assert f"m e Ω² = {force:.1f} N" in text
     assert "pinion run-out: e = 2 µm" in text

@@ -203,11 +203,21 @@ def test_operating_centre_distance_and_tilts(spur):
     assert set(res.shaft_tilts) == {"pinion_shaft", "gear_shaft"}
 
 
-def test_quasi_static_te_is_mesh_periodic(spur):
-    model, res = spur
-    assert res.transmission_error_ptp > 0
-    # spur, unmodified: the mesh stiffness curve has single- and double-pair zones
-    assert res.mesh_stiffness_curve.max() / res.mesh_stiffness_curve.min() > 1.5
+def test_quasi_static_te_is_mesh_periodic():
+    """Unmodified spur, the ISO law, no pitch errors or run-out: the static state one
+    mesh period later is the same (TE equal to 1e-9 of its peak-to-peak), and the
+    loaded mesh stiffness alternates between ISO's single- and double-contact levels,
+    ratio 1.75 (1e-9)."""
+    from tgear.loads import static_loads
+    from tgear.static import static_states, transmission_error
+    model = build_model(tgear.load_config("paper_spur", overrides={"mesh.stiffness_model": "iso"}))
+    res = solve_static(model, SPEED, n_positions=8)
+    k = res.mesh_stiffness_curve
+    assert k.max() / k.min() == pytest.approx(1.75, rel=1e-9)
+    theta = np.array([0.3, 1.3]) * model.mesh.mesh_angle
+    U, _ = static_states(model, SPEED * np.pi / 30, theta, res.displacement, static_loads(model))
+    te = [transmission_error(model, u) for u in U]
+    assert abs(te[1] - te[0]) <= 1e-9 * res.transmission_error_ptp
 
 
 def test_woodbury_positions_equal_dense_newton(spur, monkeypatch):
