@@ -4,7 +4,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.tgear-installed
 
-.PHONY: demo test bench clean
+.PHONY: demo test test-all bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -17,7 +17,12 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	TI_SKIP_VERSION_CHECK=ON $(VENV)/bin/tgear demo
 
+# the fast tiers (unit, integration)
 test: $(STAMP)
+	TI_SKIP_VERSION_CHECK=ON $(PY) -m pytest -q -m "not system"
+
+# every tier, the system tests (browser, notebooks, Dask, soak, bench, paper, slow) too
+test-all: $(STAMP)
 	TI_SKIP_VERSION_CHECK=ON $(PY) -m pytest -q
 
 bench: $(STAMP)

@@ -5,7 +5,7 @@ Signature and result as the NumPy twin :func:`tgear.reference.mesh.mesh_contact`
 A batch of B states (e.g. several speeds of a sweep, or several mesh
 positions) is one launch.
 
-How it is fast (DESIGN.md §7)
+How it is fast (docs/architecture.md §7)
 -----------------------------
 * One ndarray argument (each costs ~20 µs here: three of them made the launch
   ~40 µs dearer): the work array [packed static | X | out] of a
@@ -29,8 +29,7 @@ How it is fast (DESIGN.md §7)
   kernel's first launch, which grows with the number of nested loops (not with
   their trip counts): the assembly below uses flat loops (the K_M triangle, W and
   the line sums). With these and ``default_ip=ti.i64`` (kernels/runtime.py) the
-  first launch with a warm cache went from ~6 s to ~0.5 s (docs/benchmarks.md,
-  session 10).
+  first launch with a warm cache is about ten times shorter (CHANGELOG.md 0.1.0).
 * Two top-level loops: (b, chunk) computes every point of a chunk of slices
   and the chunk's partial moments; then per b the partials are reduced per
   group and scattered into Σ f V and K_M. Small problems run both loops
@@ -454,7 +453,7 @@ def _build(ti):
             w[o_L + kk] = 0.0
         # one flat loop over the points p = kk n_s + j, each line summed in the order
         # of j (a loop per line cost ~1 s more of LLVM at the first launch of this
-        # kernel and ~0.8 s at the forces kernel's: docs/benchmarks.md, session 10)
+        # kernel and ~0.8 s at the forces kernel's)
         for p in range(n_p):
             kk = p // n_s
             w[o_L + kk] = w[o_L + kk] + w[o_d + n_p + p]

@@ -2,7 +2,7 @@
 
 Taichi is initialised lazily, on the CPU backend, in double precision, with the
 network version check off and the start-up banner silenced. Facts measured on
-this project's machines (DESIGN.md §7):
+this project's machines (docs/architecture.md §7):
 
 * the first kernel launch must happen on the thread that called ``ti.init``:
   :func:`ensure_taichi` calls ``ti.sync()`` right after the init;
@@ -203,7 +203,7 @@ def prepared_launch(kernel, *args, ordinary=None):
     ("prepared" or "plain").
 
     Taichi's ordinary call re-inspects and re-packs every argument at every
-    launch: ~40 µs of Python for a one-array kernel on these machines, where the
+    launch: tens of µs of Python for a one-array kernel on a 2-core machine, where the
     launch itself costs ~6 µs (``tgear bench --only profile``: ``kernel_impl.py``
     was a third of a time step). The solver's kernels are called with the same
     arguments every time — one persistent work array whose contents change, and

@@ -1,6 +1,6 @@
 """``tgear bench --quick --json FILE``: the structure of the report, never the timings.
 
-The bench runs once (in-process through the CLI, on the session's Taichi runtime)
+The bench runs once (in-process through the CLI, on the test run's Taichi runtime)
 and the tests check keys, that times are positive and finite, and that the ratio
 fields are NumPy time over Taichi time. No timing is asserted: the numbers depend
 on the machine and its load.

@@ -121,7 +121,7 @@ def test_contact_events_never_make_near_zero_sub_steps():
 
 
 def test_contact_event_a_hair_off_a_step_boundary_changes_nothing(spur):
-    """Regression (issue 6): the spur line's entry falls on a step boundary
+    """Regression: the spur line's entry falls on a step boundary
     (phase 0). The driver used to compare an accumulated time t += Δt with the
     closed-form instants (m + φ) T_m; the rounding drift put the event ~1e-9 Δt
     inside a step after ~8000 steps at 5013 rpm, and the sub-step of that length

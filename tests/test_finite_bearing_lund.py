@@ -16,7 +16,7 @@ K_ij = k_ij C/W, B_ij = c_ij C ω/W (= :class:`BearingEquilibrium`'s ``K_bar``,
 
 Frame mapping (derived, not copied): Lund & Thomsen put x along the load and y
 perpendicular to it, the journal turning from x towards y; tgear's bearing frame
-(DESIGN.md §5, tgear/bearing.py) has Ω > 0 turning from +x towards +y, θ from +x,
+(docs/architecture.md §5, tgear/bearing.py) has Ω > 0 turning from +x towards +y, θ from +x,
 k_ij = −∂F_i/∂q_j, c_ij = −∂F_i/∂q̇_j. With the load along our +x and Ω > 0 the two
 frames coincide, so K_ij(L&T) = k_ij C/W for every ij, no sign changes, and the
 grooves sit at θ = 90° and 270°. ROSS's map (Kxx = kyy, Kxy = −kyx, Kyx = −kxy,
@@ -30,7 +30,7 @@ Tolerances (|ours − table| ≤ max(rtol·|table|, atol), per coefficient, grid
 
 * ε ± 0.0015 (the table's 3 decimals; observed ≤ 0.0006), φ ± 0.15° (observed
   ≤ 0.10°);
-* K_xx, K_xy, K_yy, B_xx: rtol 2 % (the issue's 2 %; observed ≤ 0.9 %, 0.7 %,
+* K_xx, K_xy, K_yy, B_xx: rtol 2 % (the target's 2 %; observed ≤ 0.9 %, 0.7 %,
   1.7 %, 0.6 %);
 * B_xy, B_yy: rtol 3.5 % (observed ≤ 2.7 % and 3.1 %);
 * K_yx: atol 0.05 (observed ≤ 0.037): it runs from −2.2 to −0.13 and through zero
@@ -38,7 +38,7 @@ Tolerances (|ours − table| ≤ max(rtol·|table|, atol), per coefficient, grid
   small end (0.04 of −0.13 is 30 %); 0.05 is 2 % of the typical magnitude ~2.5 of
   the large terms, and five units of the table's last printed digit.
 
-So the issue's 2 % is reached on K_xx, K_xy, K_yy, B_xx and NOT on B_xy, B_yy (nor
+So the 2 % target is reached on K_xx, K_xy, K_yy, B_xx and NOT on B_xy, B_yy (nor
 on K_yx in relative terms), and the gap is not our grid: it is systematic (ours
 0.5–3.1 % higher on every row, the same sign on every grid) and stays there on
 288 × 48 (B_xy, B_yy at most 2.5 %, 2.7 %) and 576 × 96 (2.2 %, 2.5 %), while the

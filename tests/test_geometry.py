@@ -8,7 +8,7 @@ Tiers and tolerances (each stated at the assert):
   profile-shifted spur pair (z = 12/24, x = 0.6/0.36) to its printed digits;
 * second, algebraically different formulas (tip pressure angles for ε_α,
   tan β_b/p_bt for ε_β, the involute equation for α_wt): 1e-12 relative;
-* geometric invariants of the frame (DESIGN.md §2): 1e-12 relative;
+* geometric invariants of the frame (docs/architecture.md §2): 1e-12 relative;
 * every bad argument raises ConfigError naming the argument.
 """
 
@@ -250,7 +250,7 @@ def test_inverse_involute_round_trip():
 
 @pytest.mark.parametrize("make", ALL_PAIRS)
 def test_line_of_action_frame(make):
-    """DESIGN.md §2: |d| = 1, T2 − T1 = (a sin α_wt) d, T_i at r_b from O_i with O_iT_i ⊥ d;
+    """docs/architecture.md §2: |d| = 1, T2 − T1 = (a sin α_wt) d, T_i at r_b from O_i with O_iT_i ⊥ d;
     0 ≤ ξ_A < ξ_E ≤ |T1T2|. Relative 1e-12 (absolute 1e-15 m for zeros)."""
     g = make()
     d, t1, t2 = g.line_of_action, g.T1(), g.T2()

@@ -283,7 +283,7 @@ def test_weber_symmetric_pair_and_table():
 
 
 def test_weber_stiffness_against_iso_6336():
-    """Model comparison (the issue's acceptance band). Paper gear, Weber–Banaschek tooth and
+    """Model comparison (the acceptance band). Paper gear, Weber–Banaschek tooth and
     foundation + Weber contact at F_bt/b = 130 N/mm, plane strain: the single-pair stiffness
     per unit face width is 15.5 N/(mm·µm) at most (ISO c′ = 14.6, c′_th = 18.2) and the mean
     mesh stiffness 1.06 c_γα b. Asserted: 12–18 N/(mm·µm), mean within ±25 % of c_γα b."""

@@ -6,7 +6,7 @@ Data flows one way: config -> model -> solver -> results -> plots/dashboard.
 import os as _os
 
 # Small dense products dominate the solver (60x60 blocks): BLAS threading makes
-# them 100x slower on these machines, so a single thread unless the user chose.
+# them far slower on a 2-core machine, so a single thread unless the user chose.
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     _os.environ.setdefault(_var, "1")
 

@@ -1,5 +1,5 @@
 """Speeds of a sweep integrated in lock step: one kernel launch and one stacked
-dense product per step for the whole batch (DESIGN.md §7, issue 9).
+dense product per step for the whole batch (docs/architecture.md §7).
 
 The B speeds of a batch share the model and the number of time steps per mesh
 period, hence the step grid in mesh-period units, the resolved contact events

@@ -1,6 +1,6 @@
 """Short hydrodynamic journal bearing (Ocvirk), half-Sommerfeld / Gümbel film.
 
-Paper §2.2, eq. (P2)–(P3); DESIGN.md §5. Everything SI (m, m/s, rad/s, Pa·s, N).
+Paper §2.2, eq. (P2)–(P3); docs/architecture.md §5. Everything SI (m, m/s, rad/s, Pa·s, N).
 
 =====================================  ==============================================
 :class:`ShortBearing`                  parameters (frozen) + force, force_tilted,
@@ -27,12 +27,12 @@ Frame and signs
   ∂/∂z (h³/(12μ) ∂p/∂z) = (Ω/2) ∂h/∂θ + ∂h/∂t with p(±L/2) = 0 gives
   p = (3μ/h³) G (z² − L²/4), G = Ω(x sin θ − y cos θ) − 2(ẋ cos θ + ẏ sin θ)
   (6μ[(Ω/2) ∂h/∂θ + ∂h/∂t] = 3μG), then p ← max(p, 0) (Gümbel). Re-derived here:
-  it agrees with DESIGN.md §5.
+  it agrees with docs/architecture.md §5.
 * F = −∫∫ p (cos θ, sin θ) R dθ dz = (μ R L³ / 2) ∫_{G<0} (G/h³)(cos θ, sin θ) dθ is
   the film force ON THE JOURNAL (the pressure pushes the journal surface inwards,
   along −(cos θ, sin θ)). The reaction on the housing is −F
   (:func:`reaction_on_housing`). The paper's eq. (P2) is printed with +∫∫ p cos θ …
-  and no θ convention; tgear follows DESIGN.md and the validation below.
+  and no θ convention; tgear follows docs/architecture.md §5 and the validation below.
 * J = ∂F/∂(x, y, ẋ, ẏ) (N/m, N·s/m), shape [..., 2, 4]; K = −J[:, :2], C = −J[:, 2:].
 
 Numerics: G = A sin θ + B cos θ with A = Ωx − 2ẏ, B = −Ωy − 2ẋ, so the zone G < 0

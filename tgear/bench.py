@@ -1,4 +1,4 @@
-"""Headless benchmark harness: ``tgear bench`` (no plotting; DESIGN.md §7).
+"""Headless benchmark harness: ``tgear bench`` (no plotting; docs/architecture.md §7).
 
 Sections (``only``):
 
@@ -350,7 +350,7 @@ processes (1: this process; more: a spawn process pool, each worker sweeping its
 chunks of speeds: 2 chunks per worker), the batch's engine ("auto": the compiled
 steps, :mod:`tgear.march`; "python": the NumPy lock-step)). Worker processes
 are left out since the steps are compiled: each worker would load the compiled
-kernel again (~8 s on a warm cache, these machines) and the kernel already
+kernel again (seconds even from a warm cache) and the kernel already
 uses both cores."""
 
 
@@ -610,7 +610,7 @@ def profile_step(config="paper_spur", bearing_model="nonlinear", backend="taichi
 # --------------------------------------------------------------------------- targets
 
 def evaluate_targets(result: dict) -> list:
-    """The performance issue's targets against what ``result`` measured (those it has)."""
+    """The performance targets against what ``result`` measured (those it has)."""
     out = []
 
     def add(name, target, value, ok):

@@ -13,7 +13,7 @@
 * **Run / Cancel / Clear runs**, a progress bar with the last speed and an ETA, a
   status line and an error area. The computation runs in a worker thread; Cancel
   stops it at the next time step and keeps the finished speeds. Taichi is
-  initialised on the constructing (notebook) thread, as DESIGN.md §7 requires:
+  initialised on the constructing (notebook) thread, as docs/architecture.md §7 requires:
   the first kernel launch must be on the thread of ``ti.init``.
 * **Tabs**: R vs speed and RMS bearing reactions (every kept run on one plot),
   time trace + spectrum at a picked speed (``simulate`` on demand), waterfall,

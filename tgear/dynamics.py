@@ -1,6 +1,6 @@
 """Dynamic response at one speed: Newmark + Newton-Raphson + unilateral contact
 (the paper's eq. P4 with nonlinear bearings, P6 with bearings linearised at the
-static position; DESIGN.md §6).
+static position; docs/architecture.md §6).
 
 The unknown is the total displacement U = X_R + X (rigid-body position plus
 elastic displacement), which is the paper's eq. (4) with K_S X_R = 0:

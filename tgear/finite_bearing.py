@@ -1,6 +1,6 @@
 """Finite-length journal bearing (plain 360° or axially grooved): Reynolds on a (θ, z) grid.
 
-An alternative to the short bearing of :mod:`tgear.bearing` (DESIGN.md §5): the
+An alternative to the short bearing of :mod:`tgear.bearing` (docs/architecture.md §5): the
 paper's bearings have L/D ≈ 0.71–0.72, where the short-bearing approximation
 neglects the circumferential pressure flow and over-predicts the film pressure.
 Same frame, signs and public API as :class:`tgear.bearing.ShortBearing`.

@@ -9,7 +9,7 @@ Units and conventions
   (:data:`N_PER_MM_UM`). :meth:`GearPair.iso_stiffness_table` gives the
   N/(mm·µm) values that ISO 6336-1 prints.
 * Gear 1 is the pinion (driver), gear 2 the wheel; external gears only.
-* Frame (DESIGN.md §2): O1 = (0, 0, 0), O2 = (a, 0, 0), x from O1 to O2, z along
+* Frame (docs/architecture.md §2): O1 = (0, 0, 0), O2 = (a, 0, 0), x from O1 to O2, z along
   the shafts. Line of action d = (sin α_wt, cos α_wt, 0) with α_wt the operating
   transverse pressure angle; tangent points T1 = O1 + r_b1 (cos α_wt, −sin α_wt, 0)
   and T2 = O2 + r_b2 (−cos α_wt, sin α_wt, 0), |T1T2| = a sin α_wt. Positions ξ
@@ -448,7 +448,7 @@ class GearPair:
     # ----- line of action and path of contact ----------------------------- #
     @property
     def line_of_action(self) -> np.ndarray:
-        """Unit vector d = (sin α_wt, cos α_wt, 0) (DESIGN.md §2)."""
+        """Unit vector d = (sin α_wt, cos α_wt, 0) (docs/architecture.md §2)."""
         a = self.operating_pressure_angle
         return np.array([math.sin(a), math.cos(a), 0.0])
 

@@ -12,7 +12,7 @@ the unknown x = x_{n+1} gives a = (x − x̃)/(βΔt²), v = ṽ + γ/(βΔt)(x 
 A is factorised once per time step size; with Z = A⁻¹P and Y = PᵀZ,
 x = A⁻¹b − Z f_S, and Newton solves the s-dimensional problem
 g(x_S) = x_S − PᵀA⁻¹b + Y f_S(x_S) = 0 with the Jacobian I + Y (J_x + γ/(βΔt) J_v)
-(DESIGN.md §7). A unilateral contact inside f_S is handled by evaluating the
+(docs/architecture.md §7). A unilateral contact inside f_S is handled by evaluating the
 forces and tangent of the current active set at every iterate (semi-smooth
 Newton: the active set is updated at each iteration until it is stable).
 

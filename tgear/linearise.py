@@ -1,4 +1,4 @@
-"""The transmission linearised at its static solution (the paper's eq. P6, §6 of DESIGN.md).
+"""The transmission linearised at its static solution (the paper's eq. P6, docs/architecture.md §6).
 
 M ẍ + (C + C_b + Ω1 G) ẋ + (K_S + K_C + K̄_M + K_b) x = …, with
 
@@ -6,7 +6,7 @@ M ẍ + (C + C_b + Ω1 G) ẋ + (K_S + K_C + K̄_M + K_b) x = …, with
   period at the static load (pinion positions of the static solution);
 * K_b, C_b the bearing coefficients at the static journal positions (P3);
 * C the modal damping of the conservative system (M, K_S + K_C + K̄_M + K_b,sym),
-  ζ on every flexible mode (the paper's 0.03). DESIGN.md leaves open whether the
+  ζ on every flexible mode (the paper's 0.03). The formulation leaves open whether the
   conservative system includes the bearings: without them the shafts hang on
   the couplings only and the lowest "modes" are rigid-body rocking on the
   coupling springs; the symmetric part of K_b gives the physical modes, so it

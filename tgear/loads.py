@@ -1,4 +1,4 @@
-"""External loads and kinematic helpers on the assembled model (DESIGN.md §6).
+"""External loads and kinematic helpers on the assembled model (docs/architecture.md §6).
 
 * :func:`static_loads` — weight (M g on the translations) and the input torque
   C_m on the motor node θ_z; the output torque is the brake's reaction (its

@@ -1,6 +1,6 @@
 """Wide-faced gear mesh: contact grid, structure vectors, contact forces, K_M (paper §2.1, eq. P1).
 
-Geometry and signs (DESIGN.md §2, §4)
+Geometry and signs (docs/architecture.md §2, §4)
 -------------------------------------
 * Base plane coordinates of a potential contact point M = T1 + ξ d + η ẑ: ξ
   along the line of action d = (sin α, cos α, 0) from the pinion tangent point
@@ -825,7 +825,7 @@ class ContactSolution:
 
 def solve_contact(mesh: GearMesh, theta1, stiffness, load, y0=None, *, basis=None,
                   x_R=None, backend: str = "numpy", max_iter: int = 50) -> ContactSolution:
-    """Unilateral normal contact for a given load (DESIGN.md §4), batched over θ1.
+    """Unilateral normal contact for a given load (docs/architecture.md §4), batched over θ1.
 
     Solves Bᵀ(K q + Σ f V − load) = 0 for q = basis y (basis (n_m, r), default
     the identity), K the structure stiffness on the mesh DOFs ((n_m, n_m) or

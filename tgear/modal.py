@@ -1,4 +1,4 @@
-"""Modal analysis of the linearised transmission (DESIGN.md §6, the paper's §3).
+"""Modal analysis of the linearised transmission (docs/architecture.md §6, the paper's §3).
 
 Pure functions over dense matrices (M may be sparse where it says so):
 

@@ -1,5 +1,5 @@
 """The linear structure of the transmission: two Timoshenko shafts with their
-gear bodies, couplings, thrust springs and lumped inertias (DESIGN.md §3, §6).
+gear bodies, couplings, thrust springs and lumped inertias (docs/architecture.md §3, §6).
 
 Global DOFs: the pinion shaft's nodes first, then the gear shaft's, 6 per node
 (``u_x, u_y, u_z, θ_x, θ_y, θ_z``). The pinion axis passes through O1 = (0, 0),

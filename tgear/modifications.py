@@ -1,10 +1,10 @@
-"""Initial separations δe of the gear mesh: tooth modifications and errors (DESIGN.md §4).
+"""Initial separations δe of the gear mesh: tooth modifications and errors (docs/architecture.md §4).
 
 Every function returns a separation along the tooth normal n, in m, **positive
 = material removed / gap** (the teeth must approach by δe before touching),
 so that the normal approach of a point is Δ = Vᵀq − δe (paper eq. P1).
 
-Coordinates (DESIGN.md §2): ξ along the line of action from T1 (m), the active
+Coordinates (docs/architecture.md §2): ξ along the line of action from T1 (m), the active
 path ξ_A ≤ ξ ≤ ξ_E (ξ_A: gear tip, ξ_E: pinion tip); η across the face from
 the (half-)mesh centre plane (m).
 

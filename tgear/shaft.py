@@ -1,4 +1,4 @@
-"""Timoshenko shaft elements and shaft assembly (the paper's §2.1, DESIGN.md §3).
+"""Timoshenko shaft elements and shaft assembly (the paper's §2.1, docs/architecture.md §3).
 
 Degrees of freedom: 6 per node, in the order ``u_x, u_y, u_z, θ_x, θ_y, θ_z``
 (ROSS order); a two-node element has 12. Bending in the x–z plane couples

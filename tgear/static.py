@@ -1,4 +1,4 @@
-"""Static solution of the transmission (the paper's §2.3, eq. P5; DESIGN.md §6).
+"""Static solution of the transmission (the paper's §2.3, eq. P5; docs/architecture.md §6).
 
 1. Rigid-body position X_R: each shaft a rigid body (x, y, θ_x, θ_y) in its two
    bearings, in equilibrium under the static mesh load, its weight, the
@@ -220,8 +220,8 @@ class _NewtonMatrix:
 
     def _sparse_lu(self, T_nl):
         """SuperLU factors of T: the sparse K on the free DOFs with its nonlinear
-        block replaced by ``T_nl``'s (0.2 ms for the paper's spur model against
-        12 ms for a dense 420 × 420 inverse, these machines)."""
+        block replaced by ``T_nl``'s (for the paper's spur model far cheaper than a
+        dense 420 × 420 inverse: ``tgear bench``)."""
         import scipy.sparse as sp
         from scipy.sparse.linalg import splu
         if not hasattr(self, "_K_free"):

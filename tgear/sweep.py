@@ -60,8 +60,8 @@ def simulate(model, speed_rpm, bearing_model="nonlinear", *, mesh_model="nonline
     (:mod:`tgear.march`: every step of a revolution in one kernel launch), the
     same scheme to rounding (tests/test_batch.py). The compiled steps take about
     half the time per step (``tgear bench --only step``) but their kernel's first
-    launch in a process costs ~8 s (warm Taichi cache, these machines): they pay
-    off for long runs and for repeated runs in one session (a notebook). They do
+    launch in a process costs seconds (warm Taichi cache, docs/benchmarks.md): they
+    pay off for long runs and for repeated runs in one process (a notebook). They do
     not apply to nonlinear finite-length bearings, the shooting steady state
     (``solver.steady_state`` "periodic", or "auto" with a mesh-periodic
     response) or a mesh grid too fine for their slice-product table: asked for

@@ -1,4 +1,4 @@
-"""Stiffness per unit contact length k_len(ξ) of the gear mesh (DESIGN.md §4).
+"""Stiffness per unit contact length k_len(ξ) of the gear mesh (docs/architecture.md §4).
 
 Three laws, selected by ``config.mesh.stiffness_model``:
 
@@ -100,7 +100,7 @@ Three laws, selected by ``config.mesh.stiffness_model``:
 
 Thin slices (both position-dependent laws): a slice of width Δη is a spur
 tooth pair of width Δη in the transverse section, so k_kj = k_pw(ξ_kj) Δη,
-i.e. k_len = k_pw cos β_b with k_kj = k_len Δη / cos β_b (DESIGN.md §4).
+i.e. k_len = k_pw cos β_b with k_kj = k_len Δη / cos β_b (docs/architecture.md §4).
 ``plane_strain``: E′ = E/(1 − ν²) in the bending, compression and foundation
 terms (wide faces; Cornell 1981); G is the same in both; Weber's contact term
 is always plane strain.

@@ -17,7 +17,7 @@ F is the film force ON THE JOURNAL; the housing gets −F. status: 0 ok, 1 the j
 touches or crosses the clearance circle (ε ≥ 1 somewhere), 2 a non-finite input;
 rows with status ≠ 0 hold zeros.
 
-Model (DESIGN.md §5): h = C − x cos θ − y sin θ, G = A sin θ + B cos θ with
+Model (docs/architecture.md §5): h = C − x cos θ − y sin θ, G = A sin θ + B cos θ with
 A = Ωx − 2ẏ, B = −Ωy − 2ẋ, F = (μ R L³/2) ∫_{G<0} (G/h³)(cos θ, sin θ) dθ, the
 zone G < 0 being θ ∈ (π − ψ, 2π − ψ), ψ = atan2(B, A). The zone is integrated in
 the Sommerfeld variable γ (1 − ε cos φ = (1 − ε²)/(1 + ε cos γ), φ = θ − θ_min),

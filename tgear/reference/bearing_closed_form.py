@@ -4,7 +4,7 @@ A third, independent path next to the Taichi kernel (``tgear.kernels.bearing``) 
 its NumPy twin (``tgear.reference.bearing``): nothing here integrates numerically.
 Used only by the tests and the docs, never by the solver.
 
-Frame and signs (DESIGN.md §5): journal centre (x, y) relative to the bearing centre,
+Frame and signs (docs/architecture.md §5): journal centre (x, y) relative to the bearing centre,
 θ measured from +x, Ω > 0 turning from +x towards +y, film h = C − x cos θ − y sin θ.
 Forces are the film force ON THE JOURNAL, in N.
 
