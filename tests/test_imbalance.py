@@ -48,6 +48,14 @@ def test_balance_grade_gives_e_at_the_operating_speed():
     with pytest.raises(ConfigError, match="balance_grade_pinion_mm_s = 2.5 and "
                                           "operating.imbalance_pinion_mm = 0.2"):
         load_config("paper_spur", overrides={"operating.balance_grade_pinion_mm_s": 2.5})
+    # the balance speed fixes e whatever operating.speed_rpm (a run's speed) is
+    for speed in (1000.0, 7000.0):
+        other = cfg.with_overrides({"operating.speed_rpm": speed,
+                                    "operating.balance_speed_rpm": cfg.operating.speed})
+        assert other.operating.imbalance_pinion == pytest.approx(2.5e-3 / w1, rel=1e-12)
+    with pytest.raises(ConfigError, match="gives e = .* mm: allowed <= 1000 mm"):
+        cfg.with_overrides({"operating.balance_grade_pinion_mm_s": 4000.0,
+                            "operating.balance_speed_rpm": 10.0})
 
 
 def test_info_prints_each_imbalance_force():

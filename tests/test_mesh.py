@@ -396,7 +396,7 @@ def _constant_law(mesh):
     the closed forms of constant stiffness."""
     import dataclasses
     return dataclasses.replace(mesh, k_table=np.full_like(mesh.k_table, mesh.k_table.mean()),
-                               k_bands=(), _cache={})
+                               k_bands=())
 
 
 def long_relief_config(model_name, load_torque, amount=None, constant=False):

@@ -111,10 +111,10 @@ SCHEMA: dict[str, tuple[Key, ...]] = {
         K("runout_pinion_um", unit="um", default=0.0, lo=0.0, hi=1000.0,
           doc="geometric eccentricity e of the pinion teeth about the pinion axis (half "
               "the radial run-out F_r of ISO 1328-2): a separation −e cos β_b sin(θ1 + "
-              "φ1 + α_t) on every contact point, once per pinion revolution"),
+              "φ1 + α_wt) on every contact point, once per pinion revolution"),
         K("runout_gear_um", unit="um", default=0.0, lo=0.0, hi=1000.0,
           doc="geometric eccentricity e of the gear teeth about the gear axis: a "
-              "separation e cos β_b sin(−θ2 + φ2 + α_t), once per gear revolution"),
+              "separation e cos β_b sin(−θ2 + φ2 + α_wt), once per gear revolution"),
         K("runout_phase_pinion_deg", unit="deg", default=0.0,
           doc="angle φ1 of the pinion's eccentricity at θ1 = 0, from +x"),
         K("runout_phase_gear_deg", unit="deg", default=0.0,
@@ -241,10 +241,14 @@ SCHEMA: dict[str, tuple[Key, ...]] = {
               "assembly (body plus shaft); the force acts at the body centre"),
         K("balance_grade_pinion_mm_s", unit="mm_s", default=None, lo=0.0, hi=4000.0,
           doc="ISO 21940-11 balance quality grade G of the pinion (e Ω in mm/s, e.g. 2.5 "
-              "for G 2.5): e = G/Ω1 at operating.speed_rpm, instead of imbalance_pinion_mm"),
+              "for G 2.5): e = G/Ω1 at balance_speed_rpm, instead of imbalance_pinion_mm"),
         K("balance_grade_gear_mm_s", unit="mm_s", default=None, lo=0.0, hi=4000.0,
           doc="ISO 21940-11 balance quality grade G of the gear: e = G/Ω2 at the gear speed "
-              "of operating.speed_rpm, instead of imbalance_gear_mm"),
+              "of balance_speed_rpm, instead of imbalance_gear_mm"),
+        K("balance_speed_rpm", unit="rpm", default=None, lo=0.0, lo_open=True,
+          doc="pinion speed the balance grades refer to (ISO 21940-11: the maximum service "
+              "speed); default operating.speed_rpm. e is fixed by it, whatever the speed "
+              "of a run"),
         K("imbalance_phase_pinion_deg", unit="deg", default=0.0,
           doc="angle of the pinion imbalance at t = 0, from +x"),
         K("imbalance_phase_gear_deg", unit="deg", default=0.0,
@@ -721,10 +725,12 @@ def _check_consistency(v: dict, bearings: list[dict]) -> None:
 
 
 def _balance_grades(v: dict) -> None:
-    """A balance grade G gives the eccentricity e = G/Ω at the operating speed
-    (ISO 21940-11:2016, eq. (1): e_per Ω = G); the gear turns at Ω1 Z1/Z2."""
+    """A balance grade G gives the eccentricity e = G/Ω at the balance speed
+    (``balance_speed_rpm``, default ``speed_rpm``; ISO 21940-11:2016, eq. (1):
+    e_per Ω = G); the gear turns at Ω1 Z1/Z2."""
     op, g = v["operating"], v["gear"]
-    omega1 = op["speed"] * math.pi / 30.0
+    speed = op["balance_speed"] if op["balance_speed"] is not None else op["speed"]
+    omega1 = speed * math.pi / 30.0
     for who, omega in (("pinion", omega1), ("gear", omega1 * g["teeth_pinion"] / g["teeth_gear"])):
         grade = op[f"balance_grade_{who}"]
         if grade is None:
@@ -733,7 +739,12 @@ def _balance_grades(v: dict) -> None:
             raise ConfigError(f"operating.balance_grade_{who}_mm_s = {grade * 1e3:g} and "
                               f"operating.imbalance_{who}_mm = {op[f'imbalance_{who}'] * 1e3:g}: "
                               "give one of them (the grade sets e = G/Ω)")
-        op[f"imbalance_{who}"] = grade / omega
+        e = grade / omega
+        if e > 1.0:
+            raise ConfigError(f"operating.balance_grade_{who}_mm_s = {grade * 1e3:g} at "
+                              f"{speed:g} rpm gives e = {e * 1e3:.4g} mm: allowed <= 1000 mm "
+                              "(imbalance_*_mm's range)")
+        op[f"imbalance_{who}"] = e
 
 
 def schema_markdown() -> str:

@@ -684,8 +684,10 @@ def run_schedule(s: DynamicSetup, record_revolutions=None, max_transient_revolut
     z1 = s.model.gear_pair.z1
     per_rev = z1 * s.steps_per_mesh
     lag = 1
+    nonlinear_mesh = s.mesh_model == "nonlinear"
     if ((s.imbalance and s.model.config.operating.imbalance_gear > 0)
-            or (s.mesh_model == "nonlinear" and s.model.config.gear.runout_gear > 0)):
+            or (nonlinear_mesh and (s.model.config.gear.runout_gear > 0
+                                    or np.ptp(s.model.mesh.e2) > 0))):
         lag = max(1, int(round(s.model.gear_pair.z2 / z1)))
     from .periodic import periodic_steps
     n_period = periodic_steps(s, steady_state or cfg.steady_state, max_rev)

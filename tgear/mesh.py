@@ -152,7 +152,7 @@ class GearMesh:
     pinion_rotation: np.ndarray = field(default=None, repr=False)
     runout: tuple = (0.0, 0.0, 0.0, 0.0)
     k_bands: tuple = ()
-    _cache: dict = field(default_factory=dict, repr=False, compare=False)
+    _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     # ----- sizes and scalars
     @property
@@ -372,16 +372,17 @@ class GearMesh:
         """True when a gear body's teeth are eccentric (a once-per-revolution δe)."""
         return any(c != 0.0 for c in self.runout)
 
-    def mean_stiffness(self) -> float:
+    def mean_stiffness(self, n_gauss: int | None = None) -> float:
         """Mean of :meth:`stiffness_curve` over one mesh period (N/m), exact:
         Σ_j S̄0_j of :meth:`mean_slice_sums` with every zone point counted.
-        Computed once (the mesh is immutable)."""
+        Computed once (the mesh is immutable). ``n_gauss`` is accepted and ignored
+        (the integration is exact)."""
         key = "mean_stiffness"
         if key not in self._cache:
             self._cache[key] = float(self.mean_slice_sums()[0].sum())
         return self._cache[key]
 
-    def mean_slice_sums(self, q=None) -> np.ndarray:
+    def mean_slice_sums(self, q=None, theta1: float = 0.0) -> np.ndarray:
         """S̄ (3, n_s): the slice sums S_p,j = Σ_k k_kj ξ_kj^p (:meth:`slice_sums`)
         averaged over one mesh period at a fixed mesh-DOF displacement ``q``.
 
@@ -394,10 +395,12 @@ class GearMesh:
 
         w_j = Δη_j / cos β_b. k_len is linear on each table interval, so a
         two-point Gauss rule on each interval (split at the tip-relief starts,
-        the bands of a banded law and the roots of Δ_j) integrates it exactly. ``q`` None counts every
-        zone point (the unloaded :meth:`stiffness_curve`). Pitch errors, which
-        differ from tooth to tooth and repeat once per revolution only, are
-        left out of Δ_j; the run-out separation is too (its mean is zero).
+        the bands of a banded law and the roots of Δ_j) integrates it exactly
+        where Δ_j changes sign at most once per interval (1/1024 of the path).
+        ``q`` None counts every zone point (the unloaded :meth:`stiffness_curve`).
+        The run-out separation, which changes once per revolution, enters Δ_j at
+        its value at ``theta1``, the pinion angle of ``q`` (a static state).
+        Pitch errors, which differ from tooth to tooth, are left out of Δ_j.
         """
         grid = np.linspace(self.xi_A, self.xi_E, len(self.k_table))
         c1, l1, c2, l2, ex = self.relief
@@ -408,7 +411,8 @@ class GearMesh:
         lo = np.broadcast_to(nodes[:-1], (self.n_slices, len(nodes) - 1))
         hi = np.broadcast_to(nodes[1:], lo.shape)
         if q is not None:
-            lo, hi = self._active_parts(np.asarray(q, float), lo, hi)
+            lo, hi = self._active_parts(np.asarray(q, float), lo, hi,
+                                        float(self.runout_separation(theta1)))
         x, w = np.polynomial.legendre.leggauss(2)
         half = 0.5 * (hi - lo)
         xi = (0.5 * (hi + lo))[..., None] + half[..., None] * x           # (n_s, parts, 2)
@@ -416,7 +420,7 @@ class GearMesh:
         S = np.stack([(kw * xi ** p).sum(axis=(1, 2)) for p in range(3)])
         return S * (self.weight / self.base_pitch)
 
-    def _active_parts(self, q, lo, hi):
+    def _active_parts(self, q, lo, hi, offset=0.0):
         """Per slice, the parts of each interval [lo, hi] where Δ_j(ξ) > 0: an
         interval whose ends differ in sign is cut at its root (bisection to
         rounding; Δ_j is a polynomial of degree ≤ 2 between the cuts)."""
@@ -424,7 +428,7 @@ class GearMesh:
         a, b = self.A @ q, self.B @ q
 
         def delta(xi):
-            return (a[:, None] + xi * b[:, None] - self.lead[:, None]
+            return (a[:, None] + xi * b[:, None] - self.lead[:, None] - offset
                     - tip_relief(xi, self.xi_A, self.xi_E, c1, l1, c2, l2, ex))
         d0, d1 = delta(lo), delta(hi)
         r0, r1 = lo.copy(), hi.copy()
@@ -439,12 +443,12 @@ class GearMesh:
         keep = (d0 > 0) | (d1 > 0)
         return np.where(keep, new_lo, lo), np.where(keep, new_hi, lo)
 
-    def mean_tangent(self, q) -> np.ndarray:
+    def mean_tangent(self, q, theta1: float = 0.0) -> np.ndarray:
         """K̄_M (n_m, n_m): the mesh tangent K_M = Σ_active k V Vᵀ averaged over one
-        mesh period at the fixed displacement ``q`` (mesh DOFs), from the exact
-        mean slice sums (:meth:`mean_slice_sums`):
+        mesh period at the fixed displacement ``q`` (mesh DOFs) of the static state
+        at ``theta1``, from the exact mean slice sums (:meth:`mean_slice_sums`):
         K̄_M = Σ_j [S̄0_j A_jA_jᵀ + S̄1_j (A_jB_jᵀ + B_jA_jᵀ) + S̄2_j B_jB_jᵀ]."""
-        S0, S1, S2 = self.mean_slice_sums(q)
+        S0, S1, S2 = self.mean_slice_sums(q, theta1)
         ab = self.A.T @ (S1[:, None] * self.B)
         return self.A.T @ (S0[:, None] * self.A) + ab + ab.T + self.B.T @ (S2[:, None] * self.B)
 

@@ -111,9 +111,10 @@ def _method(d) -> list[str]:
         "",
         "**Steady state.** Figs. 4–6 have no imbalance, so their response is mesh-periodic and",
         "is solved by shooting over one mesh period (`solver.steady_state = \"auto\"`,",
-        f"docs/dynamics.md): {_f(float(np.min(shoot)), '{:.0f}')}–{_f(float(np.max(shoot)), '{:.0f}')} "
-        f"mesh periods per speed ({_f(float(np.min(tr)), '{:.2g}')}–"
-        f"{_f(float(np.max(tr)), '{:.2g}')} pinion revolutions), then {cfg.solver.record_revolutions:g} pinion revolutions "
+        f"docs/dynamics.md): {_f(float(np.nanmin(shoot)), '{:.0f}')}–"
+        f"{_f(float(np.nanmax(shoot)), '{:.0f}')} mesh periods per speed "
+        f"({_f(float(np.nanmin(tr)), '{:.2g}')}–{_f(float(np.nanmax(tr)), '{:.2g}')} pinion "
+        f"revolutions), then {cfg.solver.record_revolutions:g} pinion revolutions "
         "recorded. R is the largest F_mesh/F_mesh,0 over the record, the RMS reactions are over",
         "its last 5 mesh periods, the spectra over its whole revolutions. Fig. 7 (with the",
         "imbalance, whose period is a gear revolution) integrates the transient until R and the",
@@ -197,9 +198,13 @@ def _fig45(d) -> list[str]:
 def _kv_rows(d) -> list[str]:
     """R of the spur sweep beside ISO's K_v at the lowest speed, the mid speed and the
     speed of the largest R."""
+    if 0.0 not in d["sweep"]["helix_angle_deg"].values:
+        return []
     spur = d["sweep"].sel(helix_angle_deg=0.0)
     speeds = spur["speed_rpm"].values
     R = spur["dynamic_coefficient"].values
+    if not np.isfinite(R).any():
+        return []
     cfg = P._config(0.0)
     pick = sorted({0, len(speeds) // 2, int(np.nanargmax(R))})
     out = ["| speed (rpm) | R (spur, tgear) | ISO 6336-1 K_v (N, range) |", "|---|---|---|"]
@@ -219,7 +224,8 @@ def _fig6(d) -> list[str]:
         cells = []
         for b in ("B1", "B2"):
             x = e[b]
-            rel = "" if beta == 0.0 else (f" ({_pct(x['rms_mean_N'], spur[b]['rms_mean_N'])} / "
+            rel = "" if beta == 0.0 or spur is None else (
+                f" ({_pct(x['rms_mean_N'], spur[b]['rms_mean_N'])} / "
                                            f"{_pct(x['rms_dynamic_mean_N'], spur[b]['rms_dynamic_mean_N'])})")
             cells.append(f"{x['rms_mean_N']:.0f} / {x['rms_dynamic_mean_N']:.0f}{rel}")
         rows.append(f"| {beta:g}° | {cells[0]} | {cells[1]} | {e['B1_vs_B2_total']:.2f} / "
@@ -267,9 +273,9 @@ def closest_readings(rows: list[dict]) -> list[dict]:
                     continue
                 for sig in SIGNALS:
                     v = r[f"{sig}_m{i}"]
-                    if not (isinstance(v, float) and v > 0):
+                    f = _factor(v, target)
+                    if not math.isfinite(f):
                         continue
-                    f = max(v / target, target / v)
                     if best is None or f < best["factor"]:
                         best = dict(bearing_model=bm, index=f"m{i}", paper=target, value=v,
                                     factor=f, reading=r["reading"], signal=sig)
@@ -291,19 +297,27 @@ def best_single_reading(rows: list[dict]) -> dict | None:
                 if r is None:
                     break
                 for i, p in zip((1, 2), target):
-                    v = r[f"{sig}_m{i}"]
-                    f.append(max(v / p, p / v) if isinstance(v, float) and v > 0 else math.inf)
+                    f.append(_factor(r[f"{sig}_m{i}"], p))
             if len(f) == 4 and (best is None or max(f) < best["factor"]):
                 best = dict(reading=reading, signal=sig, factor=max(f), factors=f)
     return best
 
 
+def _factor(value, target) -> float:
+    """max(v/p, p/v): how far ``value`` is from ``target`` as a ratio (inf where the
+    value is not a positive number)."""
+    if not (isinstance(value, float) and math.isfinite(value) and value > 0):
+        return math.inf
+    return max(value / target, target / value)
+
+
 def _plain_factors(d) -> tuple[float, float]:
-    """The smallest and largest ratio paper / ours of the plain Fig. 7 indices (m_1, m_2
-    of cases a and b)."""
-    f = [p / v for name, bm in (("a_spur_linear", "linear"), ("b_spur_nonlinear", "nonlinear"))
-         if name in d["fnums"]
-         for p, v in zip(P.PAPER_FIG7_INDICES[bm], d["fnums"][name]["m"][:2]) if v > 0]
+    """The smallest and largest ratio (:func:`_factor`) between the paper's Fig. 7
+    indices and the plain reading's (m_1, m_2 of cases a and b)."""
+    f = [_factor(float(v), p)
+         for name, bm in (("a_spur_linear", "linear"), ("b_spur_nonlinear", "nonlinear"))
+         if name in d["fnums"] for p, v in zip(P.PAPER_FIG7_INDICES[bm], d["fnums"][name]["m"][:2])]
+    f = [x for x in f if math.isfinite(x)]
     return (min(f), max(f)) if f else (float("nan"), float("nan"))
 
 
@@ -314,8 +328,8 @@ def _readings(d) -> list[str]:
     head = " | ".join(f"{SIGNALS[s]} m_1 / m_2" for s in SIGNALS)
     lo, hi = _plain_factors(d)
     out = ["#### Which reading gives the paper's indices", "",
-           f"The paper's indices are {lo:.0f}–{hi:.0f}× what the plain reading above gives. "
-           "Three ordinary",
+           f"The plain reading above gives indices within ×{_f(lo, '{:.2g}')}–×{_f(hi, '{:.2g}')} "
+           "of the paper's. Three ordinary",
            "readings of its Fig. 7 were run for the spur set (`fig7_readings.csv`): the 0.2 mm",
            "imbalance on the gear bodies' mass or on the whole rotors' (shaft plus body,",
            "`operating.imbalance_mass`), and a 2 µm geometric eccentricity (run-out) of the",
@@ -344,6 +358,8 @@ def comparisons(d) -> list[tuple[str, str, str]]:
     s, f = d["snums"]["angles"], d["fnums"]
     betas = sorted(s)
     out = []
+    if 0.0 not in s or len(betas) < 2:
+        return out + _fig7_comparisons(d)
     means = [s[b]["R_mean"] for b in betas]
     maxes = [s[b]["R_max"] for b in betas]
     falling = all(a > b for a, b in zip(means, means[1:]))
@@ -374,6 +390,17 @@ def comparisons(d) -> list[tuple[str, str, str]]:
         "partly" if grow[-1] > grow[0] else "no")
     out.append(("as β_b increases each bearing has its own behaviour",
                 "B1/B2 fluctuating RMS difference " + " → ".join(f"{g:.2f}" for g in grow), verdict))
+    return out + _fig7_comparisons(d)
+
+
+def _ratio(a, b) -> float:
+    return a / b if b else math.nan
+
+
+def _fig7_comparisons(d) -> list[tuple[str, str, str]]:
+    """The Fig. 7 rows of :func:`comparisons`."""
+    f = d["fnums"]
+    out = []
     spur_nl = f.get("b_spur_nonlinear")
     spur_lin = f.get("a_spur_linear")
     helix = f.get("c_helix10_nonlinear")
@@ -389,16 +416,18 @@ def comparisons(d) -> list[tuple[str, str, str]]:
                     f"{spur_nl['m'][0]:.4f}, {spur_nl['m'][1]:.4f} nonlinear", "yes" if more else "no"))
         best = closest_readings(d["readings"]) if d["readings"] else []
         worst = max((c["factor"] for c in best), default=float("nan"))
-        plain = max(max(p / v, v / p) for bm, e in (("linear", spur_lin), ("nonlinear", spur_nl))
-                    for p, v in zip(P.PAPER_FIG7_INDICES[bm], e["m"][:2]) if v > 0)
-        verdict = ("yes" if plain < 1.5 else "partly: by the readings below" if worst < 2.5
-                   else "no")
+        plain = _plain_factors(d)[1]
+        verdict = ("–" if not math.isfinite(plain) else "yes" if plain < 1.5
+                   else "partly: by the readings below" if worst < 2.5 else "no")
         out.append(("m_1 ≈ 0.07, m_2 ≈ 0.15 linear; m_1 ≈ 0.2, m_2 ≈ 0.15 nonlinear",
-                    f"the plain reading is within ×{plain:.0f} of the paper's; the closest of the "
-                    f"readings (table above) within ×{worst:.2f} (rule: ×1.5 yes, ×2.5 partly)",
-                    verdict))
-        rel = [abs(a / b - 1) for a, b in zip(spur_lin["harmonics_N"][:4], spur_nl["harmonics_N"][:4])]
-        verdict = "yes" if max(rel) > 0.2 else ("partly" if max(rel) > 0.05 else "no")
+                    f"the plain reading is within ×{_f(plain, '{:.2g}')} of the paper's; the closest "
+                    f"of the readings (table above) within ×{_f(worst, '{:.2g}')} (rule: ×1.5 yes, "
+                    "×2.5 partly)", verdict))
+        rel = [abs(_ratio(a, b) - 1) for a, b in zip(spur_lin["harmonics_N"][:4],
+                                                     spur_nl["harmonics_N"][:4])]
+        top = np.nanmax(rel) if np.isfinite(rel).any() else math.nan
+        verdict = ("–" if not math.isfinite(top) else "yes" if top > 0.2
+                   else "partly" if top > 0.05 else "no")
         out.append(("the levels of each harmonic differ significantly between the two theories",
                     "A(i f_m) linear vs nonlinear differ by " + ", ".join(f"{x * 100:.0f} %" for x in rel),
                     verdict))
@@ -409,8 +438,8 @@ def comparisons(d) -> list[tuple[str, str, str]]:
                     f"{', '.join(f'{v:.3g}' for v in r_lin)} N linear",
                     "yes" if visible else ("partly: raised, not visible" if r_nl[1] > r_lin[1] else "no")))
     if helix and spur_nl:
-        low = abs(helix["rotation_lines_N"][0] / spur_nl["rotation_lines_N"][0] - 1)
-        calm = helix["rms_dynamic_N"] / spur_nl["rms_dynamic_N"]
+        low = abs(_ratio(helix["rotation_lines_N"][0], spur_nl["rotation_lines_N"][0]) - 1)
+        calm = _ratio(helix["rms_dynamic_N"], spur_nl["rms_dynamic_N"])
         out.append(("helical (7c): comparable low-frequency behaviour, very small dynamic perturbations",
                     f"A(f_r) {helix['rotation_lines_N'][0]:.0f} vs {spur_nl['rotation_lines_N'][0]:.0f} N "
                     f"(spur); fluctuating RMS {helix['rms_dynamic_N']:.0f} vs {spur_nl['rms_dynamic_N']:.0f} N",
@@ -419,15 +448,20 @@ def comparisons(d) -> list[tuple[str, str, str]]:
 
 
 def _critical_shifts(d) -> list[float]:
-    """Per predicted critical speed of the spur, the shift (%) of the same (mode order,
-    harmonic) at the largest helix angle."""
+    """Per predicted critical speed of the smallest helix angle, the shift (%) of the
+    critical speed of the same mesh harmonic whose mode frequency is nearest, at the
+    largest angle (mode numbers change with the angle; frequencies move little)."""
     crit = d["crit"]
     betas = sorted({c["helix_angle_deg"] for c in crit})
     if len(betas) < 2:
         return []
-    a = sorted((c for c in crit if c["helix_angle_deg"] == betas[0]), key=lambda c: c["speed_rpm"])
-    b = sorted((c for c in crit if c["helix_angle_deg"] == betas[-1]), key=lambda c: c["speed_rpm"])
-    return [(y["speed_rpm"] / x["speed_rpm"] - 1) * 100 for x, y in zip(a, b)]
+    out = []
+    for x in (c for c in crit if c["helix_angle_deg"] == betas[0]):
+        same = [c for c in crit if c["helix_angle_deg"] == betas[-1] and c["harmonic"] == x["harmonic"]]
+        if same:
+            y = min(same, key=lambda c: abs(c["frequency_hz"] - x["frequency_hz"]))
+            out.append((y["speed_rpm"] / x["speed_rpm"] - 1) * 100)
+    return out
 
 
 def _comparison(d) -> list[str]:

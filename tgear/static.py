@@ -362,7 +362,9 @@ def _converged(model, U, r, du, free, step_tol, residual_tol) -> np.ndarray:
     it cannot fall below its round-off floor, entry by entry
     ρ_i = c ε Σ_j |K_ij| |U_j| (Higham, *Accuracy and Stability of Numerical
     Algorithms*, 2nd ed., 2002, §3.5: |fl(K U) − K U| ≤ γ_n |K| |U|), with
-    c = ``ROUNDOFF_FACTOR`` and ε the unit round-off of float64. Converged: every
+    c = ``ROUNDOFF_FACTOR`` and ε float64's machine epsilon (twice the unit
+    round-off). K is the structure's K_S + K_C; the mesh and film terms, far
+    softer in a stiff model, are covered by ``residual_tol``. Converged: every
     |r_i| below max(``residual_tol``, ρ_i), and either the largest increment below
     ``step_tol`` or every |r_i| below ρ_i (at the floor the increments are
     rounding noise: a stiff model's Newton stalls there, not converges)."""

@@ -51,7 +51,8 @@ def excitation_lines(model, speed_rpm: float | None = None) -> list[str]:
                            / model.gear_pair.z2)):
         e = getattr(op, f"imbalance_{who}")
         grade = getattr(op, f"balance_grade_{who}")
-        src = (f"from G {grade * 1e3:g} mm/s at {op.speed:.1f} rpm" if grade is not None
+        bspeed = op.balance_speed if op.balance_speed is not None else op.speed
+        src = (f"from G {grade * 1e3:g} mm/s at {bspeed:.1f} rpm" if grade is not None
                else "imbalance_" + who + "_mm")
         m = model.imbalance_mass(shaft)
         force = amp.get(body_center_node(model, shaft), 0.0)
