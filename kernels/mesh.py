@@ -56,7 +56,7 @@ solver's hot path the NumPy reductions over the points
 
 import numpy as np
 
-from tgear.mesh import MeshState
+from tgear.mesh_state import MeshState
 
 __all__ = ["mesh_contact", "MeshWorkspace", "pack_static", "PARALLEL_POINTS"]
 
@@ -112,7 +112,7 @@ def pack_static(mesh) -> np.ndarray:
 
 def _chunks(mesh) -> np.ndarray:
     """(first slice, end slice, group) rows: each group cut into ~CHUNK_POINTS-point chunks."""
-    from tgear.mesh import CHUNK_POINTS
+    from tgear.mesh_state import CHUNK_POINTS
     per = max(1, CHUNK_POINTS // mesh.n_lines)
     rows = []
     for gi, (s, e) in enumerate(zip(mesh.groups["start"], mesh.groups["end"])):

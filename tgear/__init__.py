@@ -10,7 +10,7 @@ import os as _os
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     _os.environ.setdefault(_var, "1")
 
-__version__ = "0.2.0"
+from .version import __version__  # noqa: E402
 
 from .config import Config, ConfigError, load_config  # noqa: E402
 from .geometry import GearPair  # noqa: E402

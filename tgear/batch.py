@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .march import compiled_reason
+from .march import batchable, compiled_reason  # noqa: F401 (batchable: part of this API)
 from .dynamics import (EVENT_EPS, SimulationError, Trajectory, DivergenceMonitor,
                        contact_loss, restart_time, run_schedule, tangent_basis,
                        vibration_energy)
@@ -116,18 +116,6 @@ def _products(mats, idx, v):
     if len(idx) == len(mats) and isinstance(mats, np.ndarray):
         return (mats @ v[:, :, None])[:, :, 0]
     return np.array([mats[b] @ v[j] for j, b in enumerate(idx)]).reshape(len(idx), -1)
-
-
-def batchable(model, bearing_model="nonlinear") -> str | None:
-    """None when the model's sweeps with ``bearing_model`` can be batched, else why
-    not (a message): the nonlinear finite-length bearings have no batched
-    evaluation (linear bearings are part of the linear structure)."""
-    from .finite_bearing import FiniteBearing
-    if bearing_model != "nonlinear":
-        return None
-    if any(isinstance(b.bearing, FiniteBearing) for b in model.bearings):
-        return "finite-length bearings are evaluated one speed at a time"
-    return None
 
 
 class _BatchForces:

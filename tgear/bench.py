@@ -93,7 +93,7 @@ def _version(dist: str) -> str | None:
 
 def machine_info() -> dict:
     """CPU model, cores, load, Python and library versions, date (UTC, ISO 8601)."""
-    from . import __version__
+    from .version import __version__
     try:
         usable = len(os.sched_getaffinity(0))
     except AttributeError:  # pragma: no cover (not Linux)
@@ -923,5 +923,4 @@ def format_report(result: dict) -> str:
 
 
 if __name__ == "__main__":  # pragma: no cover (``tgear bench`` is the entry point)
-    from .cli import main as cli_main
-    sys.exit(cli_main(["bench", *sys.argv[1:]]))
+    sys.exit("run `tgear bench` (this module is imported by the command line, not run)")

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
+from .version import __version__
 from .config import ConfigError, load_config, parse_override
 
 EXIT_BAD_INPUT = 2

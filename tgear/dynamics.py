@@ -32,7 +32,7 @@ from .bearing import BearingBatch, BearingError, journal_error
 from .integrator import CondensedNewmark, NewtonFailure
 from .linearise import linear_system
 from .loads import Imbalance, brake_dof, static_loads
-from .modal import modal_damping_matrix
+from .eigen import modal_damping_matrix
 from .static import solve_static
 
 __all__ = ["SimulationError", "Trajectory", "run_dynamics", "DynamicSetup", "setup_dynamics",

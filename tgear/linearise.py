@@ -21,7 +21,7 @@ from functools import cached_property
 
 import numpy as np
 
-from .modal import check_damping_ratio, modal_damping_matrix
+from .eigen import check_damping_ratio, modal_damping_matrix
 
 __all__ = ["LinearSystem", "linear_system", "mean_mesh_stiffness", "bearing_matrices"]
 

@@ -18,7 +18,7 @@ import numpy as np
 
 from .dynamics import EVENT_EPS
 
-__all__ = ["CompiledSteps", "compiled_reason", "out_layout"]
+__all__ = ["CompiledSteps", "batchable", "compiled_reason", "out_layout"]
 
 
 def out_layout(nb: int, nk: int) -> dict:
@@ -40,13 +40,24 @@ def compiled_reason(ls, n_period) -> str | None:
     return _reason(n_period, ls.forces.mesh)
 
 
+def batchable(model, bearing_model="nonlinear") -> str | None:
+    """None when the model's sweeps with ``bearing_model`` can be batched, else why
+    not (a message): the nonlinear finite-length bearings have no batched
+    evaluation (linear bearings are part of the linear structure)."""
+    from .finite_bearing import FiniteBearing
+    if bearing_model != "nonlinear":
+        return None
+    if any(isinstance(b.bearing, FiniteBearing) for b in model.bearings):
+        return "finite-length bearings are evaluated one speed at a time"
+    return None
+
+
 def one_speed_reason(setup, **run_options) -> str | None:
     """None when the compiled steps can run ``setup``'s speed alone
     (``run_options`` as :func:`tgear.batch.run_batch` takes them:
     ``record_revolutions``, ``max_transient_revolutions``, ``steady_tolerance``),
     else why not — the checks of :func:`tgear.batch.run_batch` and
     :func:`compiled_reason`, made before any step."""
-    from .batch import batchable
     from .dynamics import run_schedule
     why = batchable(setup.model, setup.bearing_model)
     if why:

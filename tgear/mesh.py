@@ -51,6 +51,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .geometry import GearPair
+from .mesh_state import CHUNK_POINTS, MeshState  # noqa: F401 (part of this module's API)
 from .modifications import SHAPE_EXPONENT, lead_modification, pitch_error_arrays, tip_relief
 from .tooth_stiffness import iso_bands, k_len_table
 
@@ -60,47 +61,12 @@ __all__ = ["GearMesh", "MeshState", "HalfMesh", "ContactSolution", "QuasiStaticT
 BACKENDS = ("numpy", "taichi")
 N_TABLE = 1025
 """Points of the k_len(ξ) table the kernels interpolate linearly."""
-CHUNK_POINTS = 256
-"""Target number of points per kernel work chunk (one chunk = slices of one group)."""
 
 
 #: largest table of per-slice outer products kept for the tangent (values: 16 MB)
 SLICE_PRODUCTS_MAX = 2_000_000
 
 # --------------------------------------------------------------------------- data
-@dataclass(frozen=True)
-class MeshState:
-    """Result of one mesh evaluation (batched: leading dimension B).
-
-    delta (B, n_k, n_s): normal approach Δ (m), 0 outside the active zone;
-    force (B, n_k, n_s): f = k max(Δ, 0) (N); stiffness (B, n_k, n_s): k_kj in
-    the zone, 0 outside (N/m); total_force (B,): F_mesh = Σ f (N); gen_force
-    (B, n_m): Σ f V (N, N·m); K (B, n_m, n_m) over the active points, or None.
-    """
-
-    delta: np.ndarray
-    force: np.ndarray
-    stiffness: np.ndarray
-    total_force: np.ndarray
-    gen_force: np.ndarray
-    K: np.ndarray | None
-
-    @property
-    def active(self) -> np.ndarray:
-        """Points in contact: in the zone with Δ > 0."""
-        return (self.stiffness > 0.0) & (self.delta > 0.0)
-
-    @property
-    def mesh_stiffness(self) -> np.ndarray:
-        """Tangent mesh stiffness Σ_active k_kj (B,) (N/m)."""
-        return np.where(self.active, self.stiffness, 0.0).sum(axis=(-2, -1))
-
-    def squeeze(self) -> "MeshState":
-        """Drop the batch dimension of a single evaluation."""
-        return MeshState(*(None if a is None else a[0] for a in (
-            self.delta, self.force, self.stiffness, self.total_force, self.gen_force, self.K)))
-
-
 @dataclass(frozen=True)
 class HalfMesh:
     """One helical (or spur) mesh across the face: centre η_c, width b, hand h."""

@@ -34,7 +34,7 @@ _PREFIX = "speed-"
 
 def fingerprint(config_toml: str, bearing_model: str, options: dict) -> dict:
     """What must match for stored speeds to belong to the same sweep."""
-    from . import __version__
+    from .version import __version__
     opts = {k: _jsonable(v) for k, v in sorted(options.items()) if k not in ("progress", "cancel")}
     return {"config_toml": config_toml, "bearing_model": bearing_model, "options": opts,
             "tgear_version": __version__}
@@ -129,7 +129,7 @@ def load_partial_sweep(folder) -> xr.Dataset:
     Dataset in speed order — what an interrupted sweep had finished."""
     from .config import loads_config
     from .model import build_model
-    from .sweep import stack_runs
+    from .stack import stack_runs
     folder = Path(folder)
     manifest = folder / MANIFEST
     if not manifest.exists():

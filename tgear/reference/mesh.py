@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..mesh import MeshState
+from ..mesh_state import MeshState
 from ..modifications import tip_relief
 
 __all__ = ["mesh_contact", "MeshWorkspace"]
