@@ -46,6 +46,7 @@ import numpy as np
 
 from .config import ConfigError
 from .geometry import GearPair
+from .tooth_stiffness import iso_line_load
 
 __all__ = ["IsoDynamicFactor", "DynamicFactorCoefficients", "reduced_mass",
            "resonance_speed", "main_resonance_lower_limit", "dynamic_factor_coefficients",
@@ -67,28 +68,26 @@ speed_range_names = ("subcritical", "main resonance", "intermediate", "supercrit
 
 
 # --------------------------------------------------------------------------- checks
-def _positive(name: str, value, unit: str) -> float:
+def _number(name: str, value, unit: str, zero_allowed: bool) -> float:
+    """``value`` as a finite float > 0 (≥ 0 with ``zero_allowed``), else a ConfigError."""
+    bound = ">= 0" if zero_allowed else "> 0"
     try:
         v = float(value)
     except (TypeError, ValueError):
         raise ConfigError(f"ISO 6336-1 K_v: {name}={value!r} is not a number; "
-                          f"it must be a finite number > 0 ({unit})") from None
-    if not (math.isfinite(v) and v > 0.0):
+                          f"it must be a finite number {bound} ({unit})") from None
+    if not (math.isfinite(v) and (v >= 0.0 if zero_allowed else v > 0.0)):
         raise ConfigError(f"ISO 6336-1 K_v: {name}={value!r} is not allowed; "
-                          f"it must be a finite number > 0 ({unit})")
+                          f"it must be a finite number {bound} ({unit})")
     return v
+
+
+def _positive(name: str, value, unit: str) -> float:
+    return _number(name, value, unit, zero_allowed=False)
 
 
 def _non_negative(name: str, value, unit: str) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ConfigError(f"ISO 6336-1 K_v: {name}={value!r} is not a number; "
-                          f"it must be a finite number >= 0 ({unit})") from None
-    if not (math.isfinite(v) and v >= 0.0):
-        raise ConfigError(f"ISO 6336-1 K_v: {name}={value!r} is not allowed; "
-                          f"it must be a finite number >= 0 ({unit})")
-    return v
+    return _number(name, value, unit, zero_allowed=True)
 
 
 def _speeds(speed_rpm) -> np.ndarray:
@@ -408,7 +407,7 @@ def iso_dynamic_factor_for_config(config, speed_rpm=None, **options) -> IsoDynam
     """
     pair = GearPair.from_config(config.gear)
     mesh = config.mesh
-    line_load = config.operating.input_torque / (pair.pitch_radius1 * pair.face_width)
+    line_load = iso_line_load(config.operating.input_torque, pair)
     stiffness = pair.iso_stiffness(*config_iso_factors(config, pair), line_load)
     relief = max(_get(mesh, "tip_relief_pinion", 0.0), _get(mesh, "tip_relief_gear", 0.0))
     kwargs = dict(cprime=stiffness.cprime, line_load=line_load, tip_relief_um=relief * 1e6)

@@ -53,7 +53,7 @@ import numpy as np
 from .geometry import GearPair
 from .mesh_state import CHUNK_POINTS, MeshState  # noqa: F401 (part of this module's API)
 from .modifications import SHAPE_EXPONENT, lead_modification, pitch_error_arrays, tip_relief
-from .tooth_stiffness import iso_bands, k_len_table
+from .tooth_stiffness import iso_bands, iso_line_load, k_len_table
 
 __all__ = ["GearMesh", "MeshState", "HalfMesh", "ContactSolution", "QuasiStaticTE",
            "build_mesh", "runout_coefficients", "solve_contact", "quasi_static_te", "BACKENDS", "half_meshes"]
@@ -612,8 +612,9 @@ def _k_table(config, pair, model: str) -> np.ndarray:
     m = config.mesh
     r1 = _bore_radius(config, pair, "pinion", m.rim_bore_diameter_pinion)
     r2 = _bore_radius(config, pair, "gear", m.rim_bore_diameter_gear)
-    radius = pair.pitch_radius1 if model == "iso" else pair.base_radius1
-    load = config.operating.input_torque / (radius * pair.face_width)
+    torque = config.operating.input_torque
+    load = (iso_line_load(torque, pair) if model == "iso"
+            else torque / (pair.base_radius1 * pair.face_width))
     return k_len_table(pair, model, CM=m.iso_CM, CR=m.iso_CR, CB=m.iso_CB,
                        E=config.material.youngs_modulus, nu=config.material.poisson_ratio,
                        bore_radius1=r1, bore_radius2=r2, plane_strain=m.tooth_plane_strain,
@@ -626,7 +627,7 @@ def _k_bands(config, pair, model: str) -> tuple:
     if model != "iso":
         return ()
     m = config.mesh
-    load = config.operating.input_torque / (pair.pitch_radius1 * pair.face_width)
+    load = iso_line_load(config.operating.input_torque, pair)
     breaks, values = iso_bands(pair, m.iso_CM, m.iso_CR, m.iso_CB, load if load > 0 else None)
     if len(values) != 3:
         return ()

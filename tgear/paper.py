@@ -209,19 +209,20 @@ def _fig7_run(helix_angle_deg, bearing_model, speed_rpm, options):
 def fig7_runs(plan: StudyPlan, *, executor=None, progress=None) -> dict[str, xr.Dataset]:
     """The three Fig. 7 runs at ``plan.fig7_speed_rpm`` with the imbalance."""
     opts = plan.fig7_options()
-    jobs = {name: (beta, bm, plan.fig7_speed_rpm, opts) for name, (beta, bm) in FIG7_CASES.items()}
-    out = {}
-    if executor is not None:
-        futures = {name: executor.submit(_fig7_run, *args) for name, args in jobs.items()}
-        for k, (name, f) in enumerate(futures.items()):
-            out[name] = f.result()
-            if progress is not None:
-                progress(k + 1, len(jobs), plan.fig7_speed_rpm)
-        return out
-    for k, (name, args) in enumerate(jobs.items()):
-        out[name] = _fig7_run(*args)
+    jobs = [(beta, bm, plan.fig7_speed_rpm, opts) for beta, bm in FIG7_CASES.values()]
+    results = _run_jobs(_fig7_run, jobs, executor, progress, plan.fig7_speed_rpm)
+    return dict(zip(FIG7_CASES, results))
+
+
+def _run_jobs(fn, jobs, executor, progress, speed_rpm) -> list:
+    """``fn(*job)`` for each job, in order: on ``executor`` (submitted at once) or
+    here; ``progress(done, total, speed_rpm)`` after each result."""
+    calls = ([executor.submit(fn, *job) for job in jobs] if executor is not None else jobs)
+    out = []
+    for k, call in enumerate(calls):
+        out.append(call.result() if executor is not None else fn(*call))
         if progress is not None:
-            progress(k + 1, len(jobs), plan.fig7_speed_rpm)
+            progress(k + 1, len(jobs), speed_rpm)
     return out
 
 
@@ -291,20 +292,7 @@ def fig7_readings(plan: StudyPlan, readings=None, *, executor=None, progress=Non
     opts = plan.fig7_options()
     jobs = [(name, over, bm, plan.fig7_speed_rpm, opts) for name, over in readings.items()
             for bm in ("linear", "nonlinear")]
-    if executor is not None:
-        futures = [executor.submit(_reading_run, *job) for job in jobs]
-        rows = []
-        for k, f in enumerate(futures):
-            rows.append(f.result())
-            if progress is not None:
-                progress(k + 1, len(jobs), plan.fig7_speed_rpm)
-        return rows
-    rows = []
-    for k, job in enumerate(jobs):
-        rows.append(_reading_run(*job))
-        if progress is not None:
-            progress(k + 1, len(jobs), plan.fig7_speed_rpm)
-    return rows
+    return _run_jobs(_reading_run, jobs, executor, progress, plan.fig7_speed_rpm)
 
 
 def finite_variant(speeds_rpm=FINITE_SPEEDS_RPM, *, steps_per_mesh=None,

@@ -118,7 +118,7 @@ import numpy as np
 
 from .geometry import GearPair, involute
 
-__all__ = ["iso_stiffness_per_length", "iso_bands", "iso_k_len_table", "hat_averages", "ToothSection", "tooth_compliances", "hertz_compliance",
+__all__ = ["iso_stiffness_per_length", "iso_line_load", "iso_bands", "iso_k_len_table", "hat_averages", "ToothSection", "tooth_compliances", "hertz_compliance",
            "pair_stiffness_per_width", "k_len_table", "SAINSOT_COEFFS", "sainsot_coefficients",
            "HF_RANGE", "rack_root_half_angle", "weber_tooth_compliances",
            "weber_contact_compliance", "weber_pair_stiffness_per_width", "MODELS"]
@@ -153,6 +153,13 @@ def iso_stiffness_per_length(pair: GearPair, CM: float = 0.8, CR: float = 1.0,
     """
     cga = pair.iso_stiffness(CM, CR, CB, line_load).cgamma_alpha
     return cga * math.cos(pair.base_helix_angle) / pair.contact_ratio_profile
+
+
+def iso_line_load(torque: float, pair: GearPair) -> float:
+    """ISO 6336-1's transmitted line load F_t/b = C_m/(r_1 b) (N/m) of the pinion
+    torque C_m (N·m): the tangential force at the reference circle per unit common
+    face width, the load of ISO's low-load factor on c′ and of K_v's B factors."""
+    return torque / (pair.pitch_radius1 * pair.face_width)
 
 
 def iso_bands(pair: GearPair, CM: float = 0.8, CR: float = 1.0, CB: float | None = None,

@@ -76,8 +76,7 @@ def _k_len(mesh, xi):
     """k_len(ξ) as the kernel evaluates it: the bands of a banded law, else the
     table interpolated as t_i (1 − τ) + t_{i+1} τ, i = ⌊u⌋, τ = u − i, u = (ξ − ξ_A)/Δx."""
     if mesh.k_bands:
-        b1, b2, kd, ks = mesh.k_bands
-        return np.where((xi <= b1) | (xi >= b2), kd, ks)
+        return mesh.k_len(xi)
     t = mesh.k_table
     dx = (mesh.xi_E - mesh.xi_A) / (len(t) - 1)
     u = (xi - mesh.xi_A) / dx
@@ -93,9 +92,7 @@ def _separation(mesh, xi, n0, theta):
     c1, l1, c2, l2, ex = mesh.relief
     tooth = n0[:, None] - mesh.lines[None, :]
     pitch = mesh.e1[np.mod(tooth, mesh.z1)] + mesh.e2[np.mod(tooth, mesh.z2)]
-    a1c, a1s, a2c, a2s = mesh.runout
-    t2 = theta * (mesh.z1 / mesh.z2)
-    run = a1c * np.cos(theta) + a1s * np.sin(theta) + a2c * np.cos(t2) + a2s * np.sin(t2)
+    run = mesh.runout_separation(theta)
     return (tip_relief(xi, mesh.xi_A, mesh.xi_E, c1, l1, c2, l2, ex)
             + mesh.lead[None, None, :] + (pitch + run[:, None])[:, :, None])
 
