@@ -25,7 +25,8 @@ INTEGRATION_FILES = {
     "test_batch.py", "test_cli.py", "test_cli_iso.py", "test_continuation.py",
     "test_dashboard.py", "test_debug_mode.py", "test_determinism.py", "test_dynamics.py",
     "test_finite_integration.py", "test_march.py", "test_periodic.py", "test_plots.py",
-    "test_plots_linear.py", "test_reduced_dynamics.py", "test_results.py", "test_resume.py",
+    "test_plots_linear.py", "test_reduced_dynamics.py", "test_reference_runs.py", "test_results.py",
+    "test_resume.py",
     "test_robustness.py", "test_runout.py", "test_runtime.py", "test_modulation_signals.py",
     "test_static.py", "test_modal.py"}
 
