@@ -3,7 +3,7 @@
 One launch evaluates every bearing of the model (and any number of states per
 bearing): the film force on the journal and its Jacobian. The NumPy twin with the
 same signatures is :mod:`tgear.reference.bearing`; the physics, the sign
-conventions and the sources are in :mod:`tgear.bearing` and docs/architecture.md §5.
+conventions and the sources are in :mod:`tgear.elements.bearing` and docs/architecture.md §5.
 
 Arrays (float64, C-contiguous; ``nb`` bearings, ``m`` states per bearing)
 -------------------------------------------------------------------------

@@ -8,14 +8,14 @@ Two kernels, one launch each for every bearing and state:
   Jacobian. Same signature as the NumPy/SciPy twin
   :func:`tgear.reference.finite_bearing.force_many` (the oracle; sparse direct
   solve + active-set iteration); discretisation, symbols and sources in that twin
-  and in :mod:`tgear.finite_bearing`.
+  and in :mod:`tgear.elements.finite_bearing`.
 * ``cavitation="jfo"`` in :func:`force_many` — the mass-conserving film
   (``_solve_jfo``: projected SOR with Elrod's switch on Π and the void height r,
   Jacobian by central differences of the frozen-partition problem; twin
   :func:`tgear.reference.finite_bearing.solve_film_jfo`). The ``adjoint`` array then
   holds [r, partition flags] (warm start).
 * :func:`database_packed` — the hot path: the tabulated dimensionless force
-  (:mod:`tgear.finite_bearing`'s force database) evaluated by bicubic Hermite
+  (:mod:`tgear.elements.finite_bearing`'s force database) evaluated by bicubic Hermite
   interpolation, in place on one packed array.
 
 Arrays (float64, C-contiguous; ``nb`` bearings, ``m`` states per bearing)
@@ -720,7 +720,7 @@ def _dhermite(t, h):
 
 @ti.func
 def _db_state(tab: ti.template(), off, R, L, C, mu, x, y, vx, vy, om):
-    """[F, J, status] of one journal from the table at ``off`` (see tgear.finite_bearing)."""
+    """[F, J, status] of one journal from the table at ``off`` (see tgear.elements.finite_bearing)."""
     res = ti.Vector.zero(ti.f64, 11)
     X, Y = x / C, y / C
     eps = ti.sqrt(X * X + Y * Y)
@@ -851,7 +851,7 @@ def database_packed(work, tables):
     columns 10–20 written ([F, J, status]; status 1 for ε ≥ 1, 3 beyond the table's
     ε range: the caller solves those rows directly). Non-finite states are the
     caller's to screen (Taichi's fast math does not see NaN; the wrapper in
-    :mod:`tgear.finite_bearing` zeroes them and sets status 2).
+    :mod:`tgear.elements.finite_bearing` zeroes them and sets status 2).
     """
     if not (isinstance(work, np.ndarray) and work.dtype == np.float64 and work.ndim == 3
             and work.shape[2] == PACKED_WIDTH and work.flags.c_contiguous):

@@ -28,7 +28,7 @@ the mesh work array of a :class:`~tgear.kernels.mesh.MeshWorkspace` for m states
 
 A non-finite input gives non-finite outputs (Taichi's fast math does not promise
 a NaN test inside the kernel): the callers test the sum of the journals' outputs
-(``outputs``: J, film, status) in Python (:class:`tgear.dynamics._Forces`, the
+(``outputs``: J, film, status) in Python (:class:`tgear.dynamics.setup._Forces`, the
 batch's forces); a non-finite mesh block reaches the Newton residual.
 """
 
@@ -92,7 +92,7 @@ class ForcesWorkspace:
     """
 
     def __init__(self, mesh, bearings, spins, m: int = 1):
-        from tgear.bearing import pack_params
+        from tgear.elements.bearing import pack_params
         self.m, self.n_b = int(m), len(bearings)
         self.n_mesh = mesh.n_dofs if mesh is not None else 0
         self.s = self.n_mesh + 2 * self.n_b

@@ -2,8 +2,8 @@
 steps, Newton iterations, contact-event sub-steps and restarts included, for B
 speeds in one launch — one speed per thread, its matrices in that core's cache.
 
-The algorithm is :class:`tgear.batch._Lockstep` step for step (which follows the
-one-speed :class:`tgear.integrator.CondensedNewmark`): Newmark's average
+The algorithm is :class:`tgear.dynamics.batch._Lockstep` step for step (which follows the
+one-speed :class:`tgear.dynamics.integrator.CondensedNewmark`): Newmark's average
 acceleration with the linear structure condensed onto the nonlinear DOFs,
 
     x = x_lin − Z f_S(x_S, v_S),   g(x_S) = x_S − x_S,lin + Y f_S = 0,
@@ -28,7 +28,7 @@ n_r imbalance rows, n_k contact lines)
 --------------------------------------------------------------------------
 stepm (B, K, n, 2n + 1 + 2 n_r + s): per step length [P Q | A⁻¹ F | the
     imbalance columns of A⁻¹ (×amplitude) | Z = A⁻¹ P] row by row
-    (:class:`tgear.batch._Stacked`); Y = Z[nl].
+    (:class:`tgear.dynamics.batch._Stacked`); Y = Z[nl].
 YU (B, K, s, r), G (B, K, r, r): the low-rank Newton matrices.
 coef (B, K, 4): [h, c0 = 1/(β h²), c1 = γ/(β h), the step length in Δt].
 sysm (B, n, 3n + 1): [M⁻¹ | C | K | F_const] (the restarts' accelerations).
@@ -36,13 +36,13 @@ unb (B, max(n_r, 1), 5): [i_x, i_y, m e Ω², phase, Ω] of each imbalance row.
 spd (B, 2): [ω1, Δt].
 Qm (max(n_m, 1), max(m_r, 1)): the mesh's tangent basis;
 Wt (max(m_r², 1), max(P, 1)): the per-slice outer products
-    (:meth:`tgear.mesh.GearMesh._slice_products`), transposed: a column per
+    (:meth:`tgear.elements.mesh.GearMesh._slice_products`), transposed: a column per
     slice sum.
 ix (i32, s + 2 n_j + 2): [nl | journal (u_x, u_y) coordinates | pinion θ_z,
     gear θ_z coordinates].
 sched (spm, 1 + 6 E): per step of the mesh period [sub-steps, (key, u0, u,
     time shift, restart offset, restart kind (0 none, 1 event, 2 step end)) × E]
-    in units of Δt (:meth:`tgear.dynamics.DynamicSetup.step_events`).
+    in units of Δt (:meth:`tgear.dynamics.setup.DynamicSetup.step_events`).
 state (B, 3, n): U, V, A.
 Lv (B, K, 3, s): per step length, x_S, v_S, f_S of the last solution;
 Lm (B, K, 3, r, r): its D, the LU factors of I + G D and, in the first row
@@ -58,7 +58,7 @@ out (B, N_max, n_out): per step [t, F_mesh, transmission error, film forces
     (2 n_j; zero for linear bearings), journal positions (2 n_j), journal
     velocities (2 n_j), contact
     loss, force per line (n_k), the largest F_mesh at the step's events (or
-    −1e300)] (:func:`tgear.march.out_layout`).
+    −1e300)] (:func:`tgear.dynamics.march.out_layout`).
 pi (i32): [n0, N, spm, max_iter, n, s, r, m_r, n_m, n_b, n_r, K, n_k, P, E, n_out,
     n_j (the journals: n_b, or the model's bearings when they are linear)];
 pf: [β, γ, tol, clearance, R_b1, R_b2].

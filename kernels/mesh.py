@@ -56,7 +56,7 @@ solver's hot path the NumPy reductions over the points
 
 import numpy as np
 
-from tgear.mesh_state import MeshState
+from tgear.elements.mesh_state import MeshState
 
 __all__ = ["mesh_contact", "MeshWorkspace", "pack_static", "PARALLEL_POINTS"]
 
@@ -112,7 +112,7 @@ def pack_static(mesh) -> np.ndarray:
 
 def _chunks(mesh) -> np.ndarray:
     """(first slice, end slice, group) rows: each group cut into ~CHUNK_POINTS-point chunks."""
-    from tgear.mesh_state import CHUNK_POINTS
+    from tgear.elements.mesh_state import CHUNK_POINTS
     per = max(1, CHUNK_POINTS // mesh.n_lines)
     rows = []
     for gi, (s, e) in enumerate(zip(mesh.groups["start"], mesh.groups["end"])):
@@ -252,7 +252,7 @@ def _build(ti):
 
     @ti.func
     def relief(xi, xi_A, xi_E, c1, l1, c2, l2, ex):
-        """Tip relief: pinion near ξ_E, gear near ξ_A, C (u/L)^e (tgear.modifications)."""
+        """Tip relief: pinion near ξ_E, gear near ξ_A, C (u/L)^e (tgear.elements.modifications)."""
         s = 0.0
         if c1 > 0.0 and l1 > 0.0:
             u = (xi - (xi_E - l1)) / l1

@@ -20,7 +20,7 @@ validate physics, but they are physically plausible for the paper's spur set
   a µm well inside the clearance circle;
 * the derived variables (R, RMS over the last 5 mesh periods, spectra over the
   whole revolutions of the record, harmonics, sidebands, modulation indices)
-  computed with ``tgear.signals`` as the solver does.
+  computed with ``tgear.analysis.signals`` as the solver does.
 
 ``python tests/synthetic.py DIR`` renders the example figures of docs/figures.md.
 """
@@ -31,8 +31,8 @@ import numpy as np
 import xarray as xr
 
 import tgear
-from tgear.results import annotate
-from tgear.signals import amplitude_spectrum, harmonic_lines, modulation_index, rms
+from tgear.io.results import annotate
+from tgear.analysis.signals import amplitude_spectrum, harmonic_lines, modulation_index, rms
 
 Z1, Z2 = 26, 157
 MODULE = 4e-3
@@ -325,7 +325,7 @@ def render_examples(folder, dpi=80):  # pragma: no cover - documentation helper
     """Render the example figures of docs/figures.md from synthetic data."""
     from pathlib import Path
 
-    from tgear import plots
+    from tgear.viz import plots
 
     folder = Path(folder)
     speeds = np.linspace(600.0, 10200.0, 97)

@@ -1,4 +1,4 @@
-"""The lock-step batch of speeds (tgear.batch) against the one-speed driver.
+"""The lock-step batch of speeds (tgear.dynamics.batch) against the one-speed driver.
 
 The batch runs the same Newmark–Newton step, with the products grouped
 differently (A⁻¹(c0 M + c1 C) x̃ − A⁻¹C ṽ in one product instead of A⁻¹ applied
@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from tgear.batch import batch_key, run_batch
-from tgear.dynamics import run_dynamics, setup_dynamics
-from tgear.sweep import sweep
+from tgear.dynamics.batch import batch_key, run_batch
+from tgear.dynamics.setup import run_dynamics, setup_dynamics
+from tgear.runs.sweep import sweep
 
 RUN = dict(max_transient_revolutions=2, record_revolutions=1)
 REL = 1e-9
@@ -74,7 +74,7 @@ def test_mesh_tangent_low_rank(spur, helical):
     """K_M = Q D Qᵀ (GearMesh.tangent_basis, D from the forces kernel's slice sums:
     tangent_from_sums) equals the NumPy twin's assembled K_M, spur and helical
     (where the ξ-weighted sums S1, S2 enter)."""
-    from tgear.batch import _BatchForces
+    from tgear.dynamics.batch import _BatchForces
     for name, model in (("spur", spur), ("helical", helical)):
         s = setup_dynamics(model, 5013.0, steps_per_mesh=32)
         fo = _BatchForces([s])
@@ -97,7 +97,7 @@ def _full(s, q):
 def test_tangent_from_sums_table_and_direct_agree(spur, helical, monkeypatch):
     """The per-slice outer-product table and the direct products (the fallback for
     fine grids) give the same reduced tangent."""
-    import tgear.mesh as mesh_module
+    import tgear.elements.mesh as mesh_module
     rng = np.random.default_rng(3)
     for model in (spur, helical):
         S = rng.uniform(0.0, 1e8, (2, 3, model.mesh.n_slices))
@@ -114,7 +114,7 @@ def test_mesh_basis_helical(helical):
     Q, At, Bt = model.mesh.tangent_basis()
     W = np.vstack([model.mesh.A, model.mesh.B])
     assert np.allclose(W @ Q @ Q.T, W, atol=1e-12 * np.abs(W).max())
-    from tgear.batch import _BatchForces
+    from tgear.dynamics.batch import _BatchForces
     s = setup_dynamics(model, 5013.0)
     fo = _BatchForces([s])
     xs = s.static.displacement[s.nl_dofs][None].copy()
@@ -154,7 +154,7 @@ def test_batch_and_continuation_refused(spur):
 
 
 def test_cli_batch_validation(tmp_path):
-    from tgear.cli import main
+    from tgear.app.cli import main
     code = main(["sweep", "--batch", "-2", "--speeds-rpm", "3000", "--out", str(tmp_path / "o"),
                  "--quiet"])
     assert code == 2 and not (tmp_path / "o" / "sweep.nc").exists()
@@ -164,8 +164,8 @@ def test_batch_speeds_share_a_step_count(spur):
     """At low speed the time-step bound gives every speed its own count
     (289, 236, 199, 172, 152, 136, then the config's 128): consecutive speeds
     within BATCH_STEP_SPREAD share a batch at the largest count."""
-    from tgear.dynamics import steps_per_mesh_at
-    from tgear.sweep import BATCH_STEP_SPREAD, batch_speeds
+    from tgear.dynamics.setup import steps_per_mesh_at
+    from tgear.runs.sweep import BATCH_STEP_SPREAD, batch_speeds
     speeds = list(np.linspace(1000, 8000, 32))
     counts = [steps_per_mesh_at(spur, v) for v in speeds]
     rest, groups = speeds, []
@@ -184,7 +184,7 @@ def test_batch_speeds_share_a_step_count(spur):
 def test_speed_the_batch_cannot_step_is_rerun_alone(spur, monkeypatch):
     """A speed dropped from the batch (as on a Newton failure) is computed by the
     one-speed driver: its row equals the serial sweep's exactly."""
-    import tgear.batch as tb
+    import tgear.dynamics.batch as tb
     kw = dict(steps_per_mesh=16, max_transient_revolutions=1, record_revolutions=1,
               critical_speeds=False)
     speeds = [3000.0, 4000.0]
@@ -217,7 +217,7 @@ def test_speed_the_batch_cannot_step_is_rerun_alone(spur, monkeypatch):
 def test_speed_the_compiled_steps_drop_is_rerun_alone(spur, monkeypatch):
     """The same with the compiled steps: a speed dropped after a chunk is rerun by
     the one-speed driver (its row equals the serial sweep's exactly)."""
-    import tgear.march as tm
+    import tgear.dynamics.march as tm
     kw = dict(steps_per_mesh=16, max_transient_revolutions=1, record_revolutions=1,
               critical_speeds=False)
     speeds = [3000.0, 4000.0]
@@ -286,7 +286,7 @@ def test_finite_bearings_are_not_batched():
     with pytest.raises(ValueError, match="finite-length"):
         run_batch([setup_dynamics(finite, 5000.0, steps_per_mesh=16)])
     from tgear.config import ConfigError
-    from tgear.sweep import simulate
+    from tgear.runs.sweep import simulate
     with pytest.raises(ConfigError, match="engine = 'compiled' at 5000.0 rpm: the compiled "
                                           "steps do not apply \\(finite-length"):
         simulate(finite, 5000.0, engine="compiled", steps_per_mesh=16)
@@ -327,8 +327,8 @@ def test_demo_batch_default_and_continuation(monkeypatch):
     prepared the full-size batch is slower); an explicit --batch is kept; a
     batching default never reaches a --continuation demo."""
     import tgear
-    import tgear.cli as cli
-    from tgear.cli import _sweep_options, build_parser
+    import tgear.app.cli as cli
+    from tgear.app.cli import _sweep_options, build_parser
     cfg = tgear.load_config("paper_spur")
     p = build_parser()
     assert "batch" not in _sweep_options(p.parse_args(["demo"]), cfg)[1]
@@ -353,7 +353,7 @@ def test_simulate_with_the_compiled_engine_equals_the_python_driver(spur):
     """simulate(engine="compiled") runs the compiled steps for one speed: the same
     series as the one-speed driver (to rounding, REL), the same progress calls,
     and the Dataset says which engine gave it."""
-    from tgear.sweep import simulate
+    from tgear.runs.sweep import simulate
     kw = dict(steps_per_mesh=32, max_transient_revolutions=2, record_revolutions=1)
     seen = {"python": [], "compiled": []}
     a = simulate(spur, 5500.0, progress=seen["python"].append, **kw)
@@ -369,7 +369,7 @@ def test_simulate_with_the_compiled_engine_equals_the_python_driver(spur):
 def test_simulate_engine_is_validated_and_says_where_it_does_not_apply(spur):
     import tgear
     from tgear.config import ConfigError
-    from tgear.sweep import simulate
+    from tgear.runs.sweep import simulate
     with pytest.raises(ConfigError, match="engine = 'fast': allowed 'python'"):
         simulate(spur, 3000.0, engine="fast")
     # no imbalance: mesh-periodic, so "auto" shoots the periodic state
@@ -383,17 +383,17 @@ def test_simulate_engine_is_validated_and_says_where_it_does_not_apply(spur):
 def test_compiled_engine_reruns_a_speed_it_cannot_step(spur, monkeypatch):
     """A speed the compiled steps stop (Newton) is rerun by the one-speed driver, as
     in a batched sweep; a diverging one is an error with the batch's message."""
-    import tgear.batch
-    from tgear.dynamics import SimulationError
-    from tgear.sweep import simulate
+    import tgear.dynamics.batch
+    from tgear.dynamics.setup import SimulationError
+    from tgear.runs.sweep import simulate
     kw = dict(steps_per_mesh=16, max_transient_revolutions=0, record_revolutions=1)
     ref = simulate(spur, 4000.0, **kw)
-    monkeypatch.setattr(tgear.batch, "run_batch",
+    monkeypatch.setattr(tgear.dynamics.batch, "run_batch",
                         lambda *a, **k: ({}, {0: (True, "at 4000.0 rpm: Newton failed")}))
     b = simulate(spur, 4000.0, engine="compiled", **kw)
     assert b.attrs["engine"] == "python (the compiled steps stopped at 4000.0 rpm: Newton failed)"
     np.testing.assert_array_equal(ref.mesh_force.values, b.mesh_force.values)
-    monkeypatch.setattr(tgear.batch, "run_batch",
+    monkeypatch.setattr(tgear.dynamics.batch, "run_batch",
                         lambda *a, **k: ({}, {0: (False, "diverging response at 4000 rpm")}))
     with pytest.raises(SimulationError, match="diverging response at 4000 rpm"):
         simulate(spur, 4000.0, engine="compiled", **kw)
@@ -405,7 +405,7 @@ def test_solver_engine_of_the_config_is_the_default_and_falls_back_where_it_cann
     preference gives the driver, with the reason in the engine attribute, while an
     explicit engine="compiled" is an error (test above)."""
     import tgear
-    from tgear.sweep import simulate
+    from tgear.runs.sweep import simulate
     kw = dict(steps_per_mesh=16, max_transient_revolutions=1, record_revolutions=1)
     compiled = tgear.build_model(spur.config.with_overrides({"solver.engine": "compiled"}))
     a = simulate(compiled, 4000.0, **kw)

@@ -1,4 +1,4 @@
-"""Validation of the short journal bearing (tgear.bearing, its kernel and twin).
+"""Validation of the short journal bearing (tgear.elements.bearing, its kernel and twin).
 
 Tiers and tolerances (each stated where it is asserted):
 * closed forms: Ocvirk's load and attitude angle (< 1e-8), Friswell et al.'s eight
@@ -17,7 +17,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from tgear.bearing import (BearingBatch, BearingError, ShortBearing, force_many, pack_params,
+from tgear.elements.bearing import (BearingBatch, BearingError, ShortBearing, force_many, pack_params,
                            reaction_on_housing)
 from tgear.kernels import bearing as kb
 from tgear.reference import bearing as rb
@@ -528,7 +528,7 @@ def test_construction_config_and_housing():
 
 def test_bench_runs():
     """The benchmark helper runs and reports (no timing is asserted)."""
-    from tgear.bench_bearing import bench_bearing
+    from tgear.bench.bearing import bench_bearing
 
     res = bench_bearing(sizes=(4,), repeats=1)
     assert {r["model"] for r in res["rows"]} == {"aligned", "tilted"}
@@ -540,7 +540,7 @@ def test_ocvirk_initial_eccentricity_inverts_the_sommerfeld_number():
     reference closed form) it was given (< 1e-13) and agrees with Friswell's
     quartic (< 1e-10 up to ε = 0.99, as in the test above), stops at the lower bound for a light load and says None
     beyond max_eccentricity."""
-    from tgear.bearing import _ocvirk_eccentricity
+    from tgear.elements.bearing import _ocvirk_eccentricity
     for eps in (1e-6, 0.01, 0.1, 0.4, 0.7, 0.95, 0.99, 0.999):
         s_s = float(cf.sommerfeld_from_eccentricity(eps))
         found = _ocvirk_eccentricity(s_s, 0.9999)

@@ -11,8 +11,8 @@ import math
 
 import pytest
 
-from tgear import cli
-from tgear.bench import SECTIONS, evaluate_targets
+from tgear.app import cli
+from tgear.bench.suite import SECTIONS, evaluate_targets
 
 
 def positive(x):
@@ -154,7 +154,7 @@ def test_step_drops_compiled_steps_that_stop(monkeypatch):
     time) leave the row without a compiled time and say why; the driver's time
     is kept. Steps are faked: only the set-up runs."""
     from types import SimpleNamespace
-    import tgear.bench as tb
+    import tgear.bench.suite as tb
     calls = {"compiled": 0}
 
     def fake(setup, n, engine="python"):

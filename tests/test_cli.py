@@ -7,7 +7,7 @@ import pytest
 
 
 def tgear(*args, timeout=600):
-    return subprocess.run([sys.executable, "-m", "tgear.cli", *args], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "tgear.app.cli", *args], capture_output=True,
                           text=True, timeout=timeout)
 
 

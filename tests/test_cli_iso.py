@@ -1,5 +1,5 @@
 """ISO 6336-1 method B K_v in the command line (tgear info, tgear static) and on the
-R-vs-speed figures (tgear.plots, the dashboard's R tab, the paper's Figs. 4 and 5).
+R-vs-speed figures (tgear.viz.plots, the dashboard's R tab, the paper's Figs. 4 and 5).
 
 The expected numbers are hand evaluations of ISO 6336-1 for the paper pair
 (tests/test_iso_dynamic_factor.py): m_red = 35.13 g/mm, c_γα = 22.87 N/(mm·µm) with
@@ -13,10 +13,11 @@ import sys
 import numpy as np
 import pytest
 
-from tgear import paper, plots
+from tgear.studies import paper
+from tgear.viz import plots
 from tgear.config import load_config
-from tgear.iso_dynamic_factor import iso_dynamic_factor_for_config
-from tgear.results import load_results, save_results
+from tgear.analysis.iso_dynamic_factor import iso_dynamic_factor_for_config
+from tgear.io.results import load_results, save_results
 
 from synthetic import synthetic_run, synthetic_sweep
 
@@ -24,7 +25,7 @@ CB1 = ("--set", "mesh.iso_CB=1.0")
 
 
 def tgear(*args, timeout=600):
-    return subprocess.run([sys.executable, "-m", "tgear.cli", *args], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "tgear.app.cli", *args], capture_output=True,
                           text=True, timeout=timeout)
 
 
@@ -144,8 +145,8 @@ def test_paper_figs_4_and_5_have_Kv():
 
 
 def test_dashboard_R_tab_has_Kv(monkeypatch):
-    import tgear.dashboard as dashboard_module
-    from tgear.dashboard import QUICK_OVERRIDES, Dashboard
+    import tgear.app.dashboard as dashboard_module
+    from tgear.app.dashboard import QUICK_OVERRIDES, Dashboard
 
     def fake_sweep(model, speeds, bearing_model="nonlinear", *, progress=None, cancel=None,
                    **options):

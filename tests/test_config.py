@@ -99,12 +99,12 @@ def test_schema_doc_lists_every_key():
 def test_cli_bad_input_is_one_line_exit_2(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text(SPUR.replace("clearance_um = 75.0", "clearance_um = 0.0", 1))
-    r = subprocess.run([sys.executable, "-m", "tgear.cli", "info", str(bad)],
+    r = subprocess.run([sys.executable, "-m", "tgear.app.cli", "info", str(bad)],
                        capture_output=True, text=True)
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "clearance_um = 0.0" in lines[0] and "Traceback" not in r.stderr
-    r = subprocess.run([sys.executable, "-m", "tgear.cli", "info", "--set", "gear.helix_angle_deg=99"],
+    r = subprocess.run([sys.executable, "-m", "tgear.app.cli", "info", "--set", "gear.helix_angle_deg=99"],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "helix_angle_deg = 99" in r.stderr
 

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 import tgear
-from tgear.dynamics import continued_state, setup_dynamics
-from tgear.sweep import _simulate
+from tgear.dynamics.setup import continued_state, setup_dynamics
+from tgear.runs.sweep import _simulate
 
 OPTS = dict(steps_per_mesh=16, max_transient_revolutions=3, record_revolutions=1)
 

@@ -1,4 +1,4 @@
-"""Headless tests of the ipywidgets dashboard (tgear/dashboard.py).
+"""Headless tests of the ipywidgets dashboard (tgear/app/dashboard.py).
 
 Widgets work without a kernel (their comms are dummies), so a test sets widget
 values, clicks buttons through their handlers and waits for the worker thread.
@@ -16,10 +16,10 @@ import numpy as np
 import pytest
 
 import tgear
-import tgear.dashboard as dashboard_module
-from tgear.dashboard import QUICK_OVERRIDES, Dashboard, quick_mode
-from tgear.dynamics import SimulationError
-from tgear.results import load_results
+import tgear.app.dashboard as dashboard_module
+from tgear.app.dashboard import QUICK_OVERRIDES, Dashboard, quick_mode
+from tgear.dynamics.setup import SimulationError
+from tgear.io.results import load_results
 
 from synthetic import synthetic_run, synthetic_sweep
 
@@ -41,7 +41,7 @@ def _is_png(image) -> bool:
 
 
 def _fake_sweep(delay_s=0.05, failed=()):
-    """A stand-in for tgear.sweep.sweep: synthetic results, progress, cancel."""
+    """A stand-in for tgear.runs.sweep.sweep: synthetic results, progress, cancel."""
     calls = []
 
     def fake(model, speeds, bearing_model="nonlinear", *, progress=None, cancel=None, **options):

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 import tgear
-from tgear.sweep import process_executor
+from tgear.runs.sweep import process_executor
 
 OPTS = dict(steps_per_mesh=16, max_transient_revolutions=1, record_revolutions=1)
 VARS = ("mesh_force", "bearing_reaction", "journal_position", "dynamic_coefficient",

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import tgear
-from tgear.results import load_results
+from tgear.io.results import load_results
 
 distributed = pytest.importorskip("distributed")
 
@@ -46,7 +46,7 @@ def _same(a, b):
 
 def test_sweep_on_a_dask_local_cluster_equals_the_serial_sweep(cluster, serial):
     from distributed import Client
-    from tgear.sweep import executor_workers
+    from tgear.runs.sweep import executor_workers
     model = tgear.build_model(tgear.load_config("paper_spur"))
     with Client(cluster) as client:
         ex = client.get_executor()
@@ -56,7 +56,7 @@ def test_sweep_on_a_dask_local_cluster_equals_the_serial_sweep(cluster, serial):
 
 
 def _cli(*args):
-    p = subprocess.run([sys.executable, "-m", "tgear.cli", "sweep", *CLI, *args], env=ENV,
+    p = subprocess.run([sys.executable, "-m", "tgear.app.cli", "sweep", *CLI, *args], env=ENV,
                        capture_output=True, text=True, timeout=600)
     assert p.returncode == 0, p.stderr[-3000:]
 
@@ -72,7 +72,7 @@ def test_cli_scheduler_and_workers_equal_the_serial_cli(cluster, tmp_path):
 
 
 def test_unreachable_scheduler_is_one_line_exit_2(tmp_path):
-    p = subprocess.run([sys.executable, "-m", "tgear.cli", "sweep", *CLI, "--out",
+    p = subprocess.run([sys.executable, "-m", "tgear.app.cli", "sweep", *CLI, "--out",
                         str(tmp_path), "--scheduler", "tcp://127.0.0.1:9"], env=ENV,
                        capture_output=True, text=True, timeout=300)
     assert p.returncode == 2 and "cannot connect" in p.stderr and "Traceback" not in p.stderr

@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 
 import tgear
-from tgear.dynamics import SimulationError, run_dynamics, setup_dynamics
-from tgear.model import build_model
-from tgear.sweep import simulate, sweep
+from tgear.dynamics.setup import SimulationError, run_dynamics, setup_dynamics
+from tgear.model.assembly import build_model
+from tgear.runs.sweep import simulate, sweep
 
-warnings.filterwarnings("ignore", message="tgear.results")
+warnings.filterwarnings("ignore", message="tgear.io.results")
 
 
 @pytest.fixture(scope="module")
@@ -88,7 +88,7 @@ def test_spur_entry_overshoot_converges_with_the_time_step():
     has not died out at the next entry: the single-pair zone lasts
     (2 − ε_α) T_m ≈ 1.9 ms at 300 rpm, the mesh mode's decay time ≈ 2.4 ms).
     """
-    from tgear.dynamics import contact_event_phases
+    from tgear.dynamics.setup import contact_event_phases
     spur = build_model(tgear.load_config("paper_spur", overrides={"mesh.stiffness_model": "iso"}))
     assert len(contact_event_phases(spur.mesh)) == 2           # entry and exit of a line
     Rs = []
@@ -107,7 +107,7 @@ def test_contact_events_never_make_near_zero_sub_steps():
     """Event offsets in the step grid (``event_offsets``): an event within
     EVENT_SNAP of a step boundary moves onto it, so no sub-step is shorter than
     EVENT_SNAP Δt; the exact instant still times the force evaluations."""
-    from tgear.dynamics import EVENT_SNAP, event_offsets
+    from tgear.dynamics.setup import EVENT_SNAP, event_offsets
     N = 32
     ev = event_offsets([0.0, 0.75781585, 5.0 / N + 2e-9 / N, 9.0 / N - 2e-9 / N], N)
     assert ev[N - 1] == [(1.0, 1.0, 1.0)]               # phase 0: the end of the last step
@@ -213,7 +213,7 @@ def test_dynamic_coefficient_peaks_at_the_tooth_critical_speed(helical):
     in that range, the largest R lies within 3 % of the prediction. (For the
     unmodified spur set the teeth separate near resonance and the peak bends to
     lower speeds — the softening of contact loss.)"""
-    from tgear.modal import modal
+    from tgear.analysis.modal import modal
     res = modal(helical, 6300.0)
     crit = [r for r in res.critical_speeds if r[2] == 1 and 5000 <= r[0] <= 8000]
     assert crit, res.critical_speeds[:6]
@@ -278,7 +278,7 @@ def test_spur_low_speed_converges_with_the_default_time_step(spur):
     per mesh period here; halving both the bound and steps_per_mesh (577 steps)
     changes R and the dynamic (mean-removed) RMS reactions by < 1 % (measured with
     the Weber law: R 0.95 %, dynamic RMS 0.6 %)."""
-    from tgear.dynamics import steps_per_mesh_at
+    from tgear.dynamics.setup import steps_per_mesh_at
     assert steps_per_mesh_at(spur, 1000.0) == 289
     half = build_model(spur.config.with_overrides({
         "solver.max_time_step_us": spur.config.solver.max_time_step * 1e6 / 2,

@@ -1,4 +1,4 @@
-"""Validation of the finite-length journal bearing (tgear.finite_bearing, kernels, twin).
+"""Validation of the finite-length journal bearing (tgear.elements.finite_bearing, kernels, twin).
 
 Tiers and tolerances (each stated where it is asserted):
 * limits: L/D → 0 to Ocvirk's short bearing (error ∝ (L/D)², < 1 % at L/D = 1/16);
@@ -25,9 +25,9 @@ import os
 import numpy as np
 import pytest
 
-from tgear import finite_bearing as fbm
-from tgear.bearing import BearingEquilibrium, BearingError, ShortBearing
-from tgear.finite_bearing import FiniteBearing, FiniteBearingBatch, force_many
+from tgear.elements import finite_bearing as fbm
+from tgear.elements.bearing import BearingEquilibrium, BearingError, ShortBearing
+from tgear.elements.finite_bearing import FiniteBearing, FiniteBearingBatch, force_many
 from tgear.kernels import finite_bearing as kfb
 from tgear.reference import bearing_closed_form as cf
 from tgear.reference import finite_bearing as rfb
@@ -510,7 +510,7 @@ def test_from_config_and_mixed_batch():
     st = np.stack([one, one])
     mixed = fbm.force_many_mixed([sb, B12], st, short_backend="numpy",
                                  finite_backend="numpy")
-    from tgear.bearing import force_many as short_many
+    from tgear.elements.bearing import force_many as short_many
 
     assert rel(mixed[0], short_many([sb], st[:1], backend="numpy")[0]) < 1e-15
     assert rel(mixed[1], force_many([B12], st[1:], backend="numpy")[0]) < 1e-15

@@ -23,9 +23,9 @@ import os
 import numpy as np
 import pytest
 
-from tgear import finite_bearing as fbm
-from tgear.bearing import BearingError
-from tgear.finite_bearing import FiniteBearing, FiniteBearingBatch
+from tgear.elements import finite_bearing as fbm
+from tgear.elements.bearing import BearingError
+from tgear.elements.finite_bearing import FiniteBearing, FiniteBearingBatch
 from tgear.kernels import finite_bearing as kfb
 from tgear.reference import finite_bearing as rfb
 

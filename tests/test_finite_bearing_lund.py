@@ -16,7 +16,7 @@ K_ij = k_ij C/W, B_ij = c_ij C ω/W (= :class:`BearingEquilibrium`'s ``K_bar``,
 
 Frame mapping (derived, not copied): Lund & Thomsen put x along the load and y
 perpendicular to it, the journal turning from x towards y; tgear's bearing frame
-(docs/architecture.md §5, tgear/bearing.py) has Ω > 0 turning from +x towards +y, θ from +x,
+(docs/architecture.md §5, tgear/elements/bearing.py) has Ω > 0 turning from +x towards +y, θ from +x,
 k_ij = −∂F_i/∂q_j, c_ij = −∂F_i/∂q̇_j. With the load along our +x and Ω > 0 the two
 frames coincide, so K_ij(L&T) = k_ij C/W for every ij, no sign changes, and the
 grooves sit at θ = 90° and 270°. ROSS's map (Kxx = kyy, Kxy = −kyx, Kyx = −kxy,
@@ -56,8 +56,8 @@ import math
 import numpy as np
 import pytest
 
-from tgear.bearing import BearingError
-from tgear.finite_bearing import FiniteBearing, FiniteBearingBatch, force_many
+from tgear.elements.bearing import BearingError
+from tgear.elements.finite_bearing import FiniteBearing, FiniteBearingBatch, force_many
 from tgear.kernels import finite_bearing as kfb
 from tgear.reference import finite_bearing as rfb
 

@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 import tgear
-from tgear.model import build_model
-from tgear.static import solve_static
-from tgear.sweep import simulate
+from tgear.model.assembly import build_model
+from tgear.analysis.static import solve_static
+from tgear.runs.sweep import simulate
 
-warnings.filterwarnings("ignore", message="tgear.results")
+warnings.filterwarnings("ignore", message="tgear.io.results")
 
 
 @pytest.fixture(autouse=True)

@@ -5,11 +5,11 @@ bearing evaluations it replaces on the solver's hot path."""
 import numpy as np
 import pytest
 
-from tgear.bearing import BearingBatch, BearingError
+from tgear.elements.bearing import BearingBatch, BearingError
 from tgear.config import load_config
-from tgear.dynamics import _Forces, forces_workspace, setup_dynamics
+from tgear.dynamics.setup import _Forces, forces_workspace, setup_dynamics
 from tgear.kernels.forces import ForcesWorkspace as KernelWorkspace
-from tgear.model import build_model
+from tgear.model.assembly import build_model
 from tgear.reference.forces import ForcesWorkspace as TwinWorkspace
 
 REL = 1e-12

@@ -1,4 +1,4 @@
-"""Tests of tgear.geometry: hand calculations, published examples, invariants, errors.
+"""Tests of tgear.elements.geometry: hand calculations, published examples, invariants, errors.
 
 Tiers and tolerances (each stated at the assert):
 * closed forms typed in by hand for the paper's gear (Z = 26/157, m_n = 4 mm):
@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from tgear.config import ConfigError, default_config_path, load_config
-from tgear.geometry import (
+from tgear.elements.geometry import (
     GearPair, GeometryWarning, N_PER_MM_UM, involute, inverse_involute,
     iso_basic_rack_factor, iso_cprime_th, iso_gear_blank_factor,
 )

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from tgear import ConfigError, build_model, load_config
-from tgear.loads import Imbalance, body_center_node
-from tgear.summary import excitation_lines
+from tgear.model.loads import Imbalance, body_center_node
+from tgear.app.summary import excitation_lines
 
 SPEED = 5013.38
 

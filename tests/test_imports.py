@@ -1,6 +1,8 @@
 """The package imports only downward: no import cycle among its modules, counting
 the imports inside functions too (an AST walk of every module)."""
 
+from __future__ import annotations
+
 import ast
 from pathlib import Path
 
@@ -82,3 +84,37 @@ def test_a_cycle_is_found(tmp_path):
     (pkg / "c.py").write_text("import pkg.a\n")
     found = cycles(module_graph([(pkg, "pkg")]))
     assert found == [["pkg.a", "pkg.b"]]
+
+
+#: the layers, lowest first; a module imports only from its own layer or lower ones.
+#: The kernels and their NumPy twins sit with the elements whose laws they evaluate.
+LAYERS = (("tgear.version",), ("tgear.config",),
+          ("tgear.elements", "tgear.kernels", "tgear.reference"), ("tgear.model",),
+          ("tgear.analysis",), ("tgear.dynamics",), ("tgear.io",), ("tgear.runs",),
+          ("tgear.viz",), ("tgear.bench",), ("tgear.studies",), ("tgear.app",))
+
+
+def layer_of(module: str) -> int | None:
+    """The rank of ``module``'s layer (None: the package's top, ``tgear``)."""
+    for rank, names in enumerate(LAYERS):
+        if any(module == n or module.startswith(n + ".") for n in names):
+            return rank
+    return None
+
+
+def upward_imports(graph) -> list:
+    """The imports from a lower layer to a higher one."""
+    return sorted((a, b) for a, deps in graph.items() for b in deps
+                  if layer_of(a) is not None and layer_of(b) is not None
+                  and layer_of(b) > layer_of(a))
+
+
+def test_every_module_is_in_a_layer_and_imports_only_downward():
+    graph = module_graph(PACKAGES)
+    assert [m for m in graph if layer_of(m) is None] == ["tgear"]
+    assert upward_imports(graph) == []
+
+
+def test_an_upward_import_is_found():
+    graph = {"tgear.elements.mesh": {"tgear.runs.sweep"}, "tgear.runs.sweep": set()}
+    assert upward_imports(graph) == [("tgear.elements.mesh", "tgear.runs.sweep")]

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from tgear.integrator import CondensedNewmark, NewtonFailure
+from tgear.dynamics.integrator import CondensedNewmark, NewtonFailure
 
 
 def run_linear(M, C, K, F, dt, n_steps, x0=None, v0=None):

@@ -1,4 +1,4 @@
-"""ISO 6336-1 method B dynamic factor K_v (tgear.iso_dynamic_factor) against hand
+"""ISO 6336-1 method B dynamic factor K_v (tgear.analysis.iso_dynamic_factor) against hand
 evaluations of the standard's formulae for the paper pair (configs/paper_spur: z 26/157,
 m_n 4 mm, α_n 20°, β 0, b 40 mm, x = 0, h_aP 1.0, h_fP 1.25, steel ρ = 7800 kg/m³).
 
@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 from tgear.config import ConfigError, Section, load_config
-from tgear.geometry import GearPair
-from tgear.iso_dynamic_factor import (
+from tgear.elements.geometry import GearPair
+from tgear.analysis.iso_dynamic_factor import (
     accuracy_factors, dynamic_factor, dynamic_factor_coefficients, iso_dynamic_factor,
     iso_dynamic_factor_for_config, main_resonance_lower_limit, reduced_mass, resonance_speed)
 

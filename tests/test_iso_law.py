@@ -9,9 +9,9 @@ import pytest
 from scipy.integrate import quad
 
 from tgear import build_model, load_config, solve_static
-from tgear.geometry import GearPair, iso_basic_rack_factor
-from tgear.mesh import build_mesh
-from tgear.tooth_stiffness import hat_averages, weber_pair_stiffness_per_width
+from tgear.elements.geometry import GearPair, iso_basic_rack_factor
+from tgear.elements.mesh import build_mesh
+from tgear.elements.tooth_stiffness import hat_averages, weber_pair_stiffness_per_width
 
 # ISO 6336-1:2019 Table 11, q′ = C1 + C2/z_n1 + C3/z_n2 (x1 = x2 = 0), z_n = 26, 157
 Q_PRIME = 0.04723 + 0.15551 / 26 + 0.25791 / 157
@@ -136,7 +136,7 @@ def test_mean_tangent_against_a_fine_sampling_with_tip_relief():
 
 def test_linear_system_uses_the_exact_mean():
     """linear_system's K_mesh is the exact mean tangent (not a 24-position average)."""
-    from tgear.linearise import linear_system
+    from tgear.analysis.linearise import linear_system
     model = build_model(load_config("paper_spur"))
     lin = linear_system(model, 3000.0)
     mesh = model.mesh

@@ -1,5 +1,5 @@
-"""The compiled lock-step steps (tgear.march, tgear.kernels.march and its NumPy
-twin tgear.reference.march) against the Python lock-step (tgear.batch._Lockstep).
+"""The compiled lock-step steps (tgear.dynamics.march, tgear.kernels.march and its NumPy
+twin tgear.reference.march) against the Python lock-step (tgear.dynamics.batch._Lockstep).
 
 Both run the same scheme with the same Newton decisions; the kernel sums its
 products in another order and solves with LU factors instead of inverses, so the
@@ -11,10 +11,10 @@ model (reduced, imbalance on), with equal Newton evaluation counts; bound 1e-9.
 import numpy as np
 import pytest
 
-import tgear.batch as tb
-from tgear.batch import run_batch
-from tgear.dynamics import setup_dynamics
-from tgear.march import CompiledSteps, compiled_reason, schedule
+import tgear.dynamics.batch as tb
+from tgear.dynamics.batch import run_batch
+from tgear.dynamics.setup import setup_dynamics
+from tgear.dynamics.march import CompiledSteps, compiled_reason, schedule
 
 REL = 1e-9
 SERIES = ("mesh_force", "bearing_force", "journal_position", "transmission_error",
@@ -116,7 +116,7 @@ def test_kernel_and_numpy_twin_agree(spur_reduced):
     # cancel K u and C v against the loads: 3e-9 observed, bound 1e-7
     assert _rel(st[:, 0], nst[:, 0]) < REL and _rel(st[:, 1], nst[:, 1]) < REL
     assert _rel(st[:, 2], nst[:, 2]) < 1e-7
-    from tgear.march import out_layout
+    from tgear.dynamics.march import out_layout
     peak = out_layout(len(spur_reduced.bearings), spur_reduced.mesh.n_lines)["peak"]
     for a, b in ((r1, n1), (r2, n2)):
         assert _rel(a[..., :peak], b[..., :peak]) < REL       # every recorded quantity
@@ -129,7 +129,7 @@ def test_kernel_and_numpy_twin_agree(spur_reduced):
 def test_schedule_covers_each_step(spur):
     """The sub-steps of every step of the mesh period tile [0, 1] in order, their
     keys are their lengths, events restart inside and the last restarts at the
-    step's end (as tgear.batch._advance takes them)."""
+    step's end (as tgear.dynamics.batch._advance takes them)."""
     s = setup_dynamics(spur, 5000.0, steps_per_mesh=32)
     sched, keys = schedule(s)
     assert keys[0] == 1.0 and len(set(keys)) == len(keys)

@@ -1,4 +1,4 @@
-"""Tests of the gear mesh (tgear.mesh, its Taichi kernel and NumPy twin).
+"""Tests of the gear mesh (tgear.elements.mesh, its Taichi kernel and NumPy twin).
 
 Tiers and tolerances (each stated at its assert):
 * closed forms: ISO mean stiffness c_γα b (1e-9 relative, exact integration);
@@ -23,8 +23,8 @@ import numpy as np
 import pytest
 
 from tgear.config import load_config
-from tgear.mesh import GearMesh, build_mesh, quasi_static_te, solve_contact
-from tgear.model import build_model
+from tgear.elements.mesh import GearMesh, build_mesh, quasi_static_te, solve_contact
+from tgear.model.assembly import build_model
 
 MODS = {"mesh.tip_relief_pinion_um": 12.0, "mesh.tip_relief_length_pinion_mm": 3.0,
         "mesh.tip_relief_gear_um": 9.0, "mesh.tip_relief_length_gear_mm": 2.5,

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 import tgear
-from tgear.bearing import ShortBearing
-from tgear.linearise import linear_system
-from tgear.modal import (complex_modes, modal, modal_damping_matrix, tooth_critical_speeds,
+from tgear.elements.bearing import ShortBearing
+from tgear.analysis.linearise import linear_system
+from tgear.analysis.modal import (complex_modes, modal, modal_damping_matrix, tooth_critical_speeds,
                          undamped_modes)
-from tgear.model import SHAFTS, build_model
+from tgear.model.assembly import SHAFTS, build_model
 from tgear.reference.bearing_closed_form import friswell_coefficients
 
 SPEED = 5013.38
@@ -99,7 +99,7 @@ _cache = {}
 
 
 def res_static(model):
-    from tgear.static import solve_static
+    from tgear.analysis.static import solve_static
     if "s" not in _cache:
         _cache["s"] = solve_static(model, SPEED, n_positions=4)
     return _cache["s"]
@@ -159,7 +159,7 @@ def test_rigid_rotor_short_bearing_stability_threshold():
 def test_negative_damping_ratio_is_refused():
     """ζ < 0 (or not finite) names the value: no NaN damping matrix."""
     import pytest
-    from tgear.modal import modal_damping_matrix
+    from tgear.analysis.modal import modal_damping_matrix
     M, K = np.eye(3), np.diag([1.0, 4.0, 9.0])
     for bad in (-0.01, float("nan")):
         with pytest.raises(ValueError, match="zeta"):
@@ -186,7 +186,7 @@ def test_tooth_mesh_mode_two_inertia_closed_form(name):
         Kb[d, d] += 1e15
     held = dataclasses.replace(lin, K_bearing=Kb)
     f, phi = undamped_modes(held.M, held.K_conservative)
-    from tgear.modal import mesh_energy_share
+    from tgear.analysis.modal import mesh_energy_share
     share = mesh_energy_share(phi, held.K_mesh, held.K_conservative)
     share[f == 0.0] = 0.0
     pair = model.gear_pair

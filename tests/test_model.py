@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import tgear
-from tgear.model import build_model
+from tgear.model.assembly import build_model
 
 
 @pytest.fixture(scope="module")

@@ -14,11 +14,11 @@ import pytest
 import xarray as xr
 
 from synthetic import synthetic_run
-from tgear import plots
-from tgear.results import LINE_VARIABLES, METADATA, load_results, save_results
-from tgear.signals import (amplitude_spectrum, harmonic_lines, modulation_index,
+from tgear.viz import plots
+from tgear.io.results import LINE_VARIABLES, METADATA, load_results, save_results
+from tgear.analysis.signals import (amplitude_spectrum, harmonic_lines, modulation_index,
                            modulation_lines)
-from tgear.sweep import SUMMARY_VARS, analysed_signals, simulate, stack_runs, summary_variables
+from tgear.runs.sweep import SUMMARY_VARS, analysed_signals, simulate, stack_runs, summary_variables
 
 Z1, FR = 26, 80.0              # pinion teeth, rotation frequency (Hz)
 FM = Z1 * FR

@@ -1,4 +1,4 @@
-"""The paper studies (tgear.paper): the quick mode's files and the consistency of its
+"""The paper studies (tgear.studies.paper): the quick mode's files and the consistency of its
 numbers (quick values are not results), the report generated from them, and the
 paper's helix-angle trends measured with the config's own resolution.
 """
@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from tgear import paper
-from tgear.results import load_results
+from tgear.studies import paper
+from tgear.io.results import load_results
 
 
 @pytest.fixture(scope="module")
@@ -58,7 +58,7 @@ def test_quick_study_numbers_agree_with_its_files(quick_study):
 def test_report_is_generated_from_the_files(quick_study, tmp_path):
     """tgear paper --report writes the Markdown page; its Fig. 7 table carries the
     numbers of fig7_lines.csv; a folder without a study is refused (exit 2)."""
-    from tgear.cli import main
+    from tgear.app.cli import main
     out, res, _ = quick_study
     md = tmp_path / "paper.md"
     assert main(["paper", "--report", str(out), "--md", str(md)]) == 0
@@ -76,7 +76,8 @@ def test_helix_angle_lowers_R_and_the_bearing_vibration():
     lowers the mean R by at least 15 % and the mean dynamic (mean-removed) RMS of
     bearings 1 and 2 by at least 30 % against the spur (measured at these speeds: R
     −33 %, dynamic RMS −61 % and −58 %; the full study in docs/paper.md)."""
-    from tgear import build_model, sweep
+    from tgear import build_model
+    from tgear.runs import sweep
     speeds = [2000.0, 3500.0, 5000.0, 6500.0]
     out = {}
     for beta in (0.0, 10.0):
@@ -103,7 +104,7 @@ def test_render_figures_from_saved_files(quick_study, tmp_path):
 
 
 def test_cli_paper_parses_and_refuses_to_overwrite(quick_study, capsys):
-    from tgear.cli import build_parser, main
+    from tgear.app.cli import build_parser, main
     args = build_parser().parse_args(["paper", "--quick", "--workers", "2", "--out", "x", "--force"])
     assert (args.quick, args.workers, args.out, args.force) == (True, 2, "x", True)
     assert build_parser().parse_args(["paper"]).out == "results/paper"
@@ -119,7 +120,7 @@ def test_finite_variant_short_vs_finite(tmp_path, monkeypatch):
     resolution) — sanity bounds, not validation (quick settings)."""
     import warnings
     monkeypatch.setenv("TGEAR_CACHE_DIR", str(tmp_path / "cache"))
-    warnings.filterwarnings("ignore", message="tgear.results")
+    warnings.filterwarnings("ignore", message="tgear.io.results")
     ds = paper.finite_variant((2000.0, 5000.0), steps_per_mesh=16, max_transient_revolutions=1,
                               record_revolutions=1,
                               overrides={"bearing.finite_n_theta": 48, "bearing.finite_n_z": 6})

@@ -1,4 +1,4 @@
-"""Periodic steady state by shooting (tgear.periodic), against independent references:
+"""Periodic steady state by shooting (tgear.dynamics.periodic), against independent references:
 the integrator's own steps (the Newmark recursion matrix), the closed-form harmonic
 response of a damped oscillator (and its second-order convergence in the step), a
 long transient of the paper's spur model, and the one-speed driver for the batch."""
@@ -6,8 +6,8 @@ long transient of the paper's spur model, and the one-speed driver for the batch
 import numpy as np
 import pytest
 
-from tgear import periodic as P
-from tgear.integrator import CondensedNewmark
+from tgear.dynamics import periodic as P
+from tgear.dynamics.integrator import CondensedNewmark
 
 
 # ----------------------------------------------------------------- linear pieces
@@ -142,12 +142,12 @@ def test_anderson_beats_the_plain_iteration():
 @pytest.fixture(scope="module")
 def spur_model():
     from tgear.config import default_config_path, load_config
-    from tgear.model import build_model
+    from tgear.model.assembly import build_model
     return build_model(load_config(default_config_path("paper_spur")))
 
 
 def _setup(model, speed, **kw):
-    from tgear.dynamics import setup_dynamics
+    from tgear.dynamics.setup import setup_dynamics
     return setup_dynamics(model, speed, steps_per_mesh=32, reduction_cutoff_hz=24e3, **kw)
 
 
@@ -156,7 +156,7 @@ def test_forcing_period_and_modes(spur_model):
     shoots below one pinion revolution (the mesh period); 'periodic' over the
     hunting period is an error naming the field, the period and the way out."""
     from tgear.config import load_config
-    from tgear.model import build_model
+    from tgear.model.assembly import build_model
     m = spur_model
     z1, z2 = m.gear_pair.z1, m.gear_pair.z2
     assert P.forcing_period_meshes(m, imbalance=False) == 1
@@ -206,7 +206,7 @@ def _summary(s, traj):
 def spur_runs(spur_model):
     """One speed, no imbalance (mesh-periodic): a tight transient (steady
     tolerance 1e-5) as the reference, the default transient and the shooting."""
-    from tgear.dynamics import run_dynamics
+    from tgear.dynamics.setup import run_dynamics
     s = _setup(spur_model, 5000.0, imbalance=False)
     ref = run_dynamics(s, record_revolutions=1, steady_tolerance=1e-5, max_transient_revolutions=40,
                        steady_state="transient")
@@ -247,7 +247,7 @@ def test_shot_record_is_periodic(spur_runs):
 def test_not_converged_goes_on_with_a_transient(spur_model, monkeypatch):
     """A shooting cut short (two maps) leaves its best state to the transient, which
     settles as usual: R within 1e-3 of the reference, the result says so."""
-    from tgear.dynamics import run_dynamics
+    from tgear.dynamics.setup import run_dynamics
     monkeypatch.setattr(P, "MAX_PERIODS", 2)
     s = _setup(spur_model, 5000.0, imbalance=False)
     traj = run_dynamics(s, record_revolutions=1, steady_state="periodic")
@@ -264,7 +264,7 @@ def test_rejected_shot_state_goes_on_with_a_transient(spur_model, monkeypatch):
     the record is taken again: the result says rejected, R stays that of the
     transient within 1e-3. verify itself: the converged state passes with a drift
     below the tolerance, a perturbed one fails."""
-    from tgear.dynamics import run_dynamics
+    from tgear.dynamics.setup import run_dynamics
     s = _setup(spur_model, 5000.0, imbalance=False)
     calls = []
     real = P.Shooting.verify
@@ -288,7 +288,7 @@ def test_continuation_starts_the_shooting_closer(spur_runs, spur_model):
     """From the neighbouring speed's final state (continued_state) the shooting
     starts closer — the first period map's relative residual is smaller than from
     the static state — and needs no more periods."""
-    from tgear.dynamics import continued_state, run_dynamics
+    from tgear.dynamics.setup import continued_state, run_dynamics
     s, ref, tra, per = spur_runs
     s2 = _setup(spur_model, 5100.0, imbalance=False)
     cold = run_dynamics(s2, record_revolutions=1, steady_state="periodic")
@@ -305,8 +305,8 @@ def test_batch_shoots_as_the_one_speed_driver(spur_model, monkeypatch):
     """Three speeds shot in lock step: the records and iteration counts of the
     one-speed driver (1e-9), its shooting residuals (1e-6: ratios of small
     norms); a speed whose shooting is cut short leaves the batch for a rerun."""
-    from tgear.batch import run_batch
-    from tgear.dynamics import run_dynamics
+    from tgear.dynamics.batch import run_batch
+    from tgear.dynamics.setup import run_dynamics
     setups = [_setup(spur_model, sp, imbalance=False) for sp in (3500.0, 4500.0, 6000.0)]
     serial = [run_dynamics(s, record_revolutions=0.5, steady_state="periodic") for s in setups]
     out, failures = run_batch(setups, record_revolutions=0.5, steady_state="periodic")
@@ -327,7 +327,7 @@ def test_batch_shoots_as_the_one_speed_driver(spur_model, monkeypatch):
 def test_batch_hands_a_rejected_shot_state_to_the_one_speed_driver(spur_model, monkeypatch):
     """A speed whose record does not repeat its shot state (verify fails; forced)
     leaves the batch with a rerun flag and the verify message."""
-    from tgear.batch import run_batch
+    from tgear.dynamics.batch import run_batch
 
     def reject(self, x_end, tolerance):
         self.record_drift, self.converged = 1.0, False

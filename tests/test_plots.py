@@ -13,7 +13,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
 from synthetic import Z1, critical_speeds_rpm, synthetic_run, synthetic_sweep
-from tgear import plots
+from tgear.viz import plots
 
 SPEEDS = np.linspace(600.0, 10200.0, 25)
 FAILED = SPEEDS[17]

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 import tgear
-from tgear.modal import campbell, modal
-from tgear.plots_linear import (plot_campbell, plot_load_distribution, plot_mode_shapes,
+from tgear.analysis.modal import campbell, modal
+from tgear.viz.plots_linear import (plot_campbell, plot_load_distribution, plot_mode_shapes,
                                 plot_transmission_error)
-from tgear.static import solve_static
+from tgear.analysis.static import solve_static
 
 
 @pytest.fixture(scope="module")

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 import tgear
-from tgear.batch import run_batch
-from tgear.dynamics import continued_state, run_dynamics, setup_dynamics
-from tgear.model import build_model
+from tgear.dynamics.batch import run_batch
+from tgear.dynamics.setup import continued_state, run_dynamics, setup_dynamics
+from tgear.model.assembly import build_model
 
 RUN = dict(max_transient_revolutions=3, record_revolutions=1)
 
@@ -91,7 +91,7 @@ def test_reduction_basis_is_reused_across_speeds_only_when_the_structure_is():
     linear bearings put the speed's film stiffness into K: a new key, a basis
     built again (equal here: the films act on the journals, retained DOFs)."""
     import tgear
-    from tgear.dynamics import setup_dynamics
+    from tgear.dynamics.setup import setup_dynamics
     model = tgear.build_model(tgear.load_config(
         "paper_spur", overrides={"solver.reduction_cutoff_kHz": 24}))
     a, b = (setup_dynamics(model, v, steps_per_mesh=16) for v in (3000.0, 5000.0))
@@ -109,7 +109,7 @@ def test_reduced_damping_with_linear_films_or_mesh(spur, bearing_model, mesh_mod
     mesh (K̄_M in it): the reduced C is the modal damping of (M_r, Tᵀ K_conservative T)
     plus Tᵀ (Ω1 G + C_b) T, every product taken here by the projection
     (Reduction.matrix) — 1e-9 of its largest entry."""
-    from tgear.modal import modal_damping_matrix
+    from tgear.analysis.modal import modal_damping_matrix
     s = setup_dynamics(spur, 5013.38, backend="numpy", reduction_cutoff_hz=24e3,
                        bearing_model=bearing_model, mesh_model=mesh_model)
     lin, red = s.linear, s.reduction
@@ -128,7 +128,7 @@ def test_reduced_setup_damps_each_reduced_mode_by_zeta(spur):
     damping, Tᵀ C T, gives 0.41 %), the damping ratios within 0.003 (0.0020;
     projected 0.0016), at 5013 rpm."""
     import scipy.linalg as sla
-    from tgear.modal import complex_modes
+    from tgear.analysis.modal import complex_modes
     s = setup_dynamics(spur, 5013.38, backend="numpy", reduction_cutoff_hz=24e3)
     lin, red = s.linear, s.reduction
     w2, phi = sla.eigh(red.matrix(lin.K_conservative), s.M)

@@ -1,4 +1,4 @@
-"""Craig–Bampton reduction (tgear.reduction): closed-form chain eigenvalues,
+"""Craig–Bampton reduction (tgear.analysis.reduction): closed-form chain eigenvalues,
 static exactness against full solves, the unit rows on the retained DOFs, the
 block structure of the reduced matrices, the paper's spur model (damped modes
 and the static state) and the argument checks.
@@ -9,7 +9,7 @@ import pytest
 import scipy.linalg as sla
 import scipy.sparse as sp
 
-from tgear.reduction import craig_bampton
+from tgear.analysis.reduction import craig_bampton
 
 
 def chain(n, k=1.0e6, m=2.0):
@@ -216,16 +216,16 @@ CONVERGENCE = {5e3: 0.154, 10e3: 0.0333, 20e3: 0.00625, 24e3: 0.00411}
 
 @pytest.fixture(scope="module")
 def spur():
-    from tgear.bench import _model
-    from tgear.dynamics import setup_dynamics
-    from tgear.loads import brake_dof, motor_dof
-    from tgear.modal import complex_modes
+    from tgear.bench.suite import _model
+    from tgear.dynamics.setup import setup_dynamics
+    from tgear.model.loads import brake_dof, motor_dof
+    from tgear.analysis.modal import complex_modes
 
     model = _model("paper_spur")
     s = setup_dynamics(model, SPEED, backend="numpy")
     extra = [d for d in (brake_dof(model), motor_dof(model)) if d not in s.nl_dofs]
     retained = np.r_[s.nl_dofs, extra].astype(int)
-    lin = s.linear           # = tgear.linearise.linear_system(model, SPEED, static=s.static)
+    lin = s.linear           # = tgear.analysis.linearise.linear_system(model, SPEED, static=s.static)
     full = complex_modes(lin.M, lin.C_total, lin.K_total)
     return s, retained, lin, full
 
@@ -233,7 +233,7 @@ def spur():
 def _max_frequency_error(r, lin, full):
     """max over the full model's damped modes with 1 Hz ≤ f < F_MAX of |f_r − f|/f,
     f_r the frequency of the reduced eigenvalue nearest (in the complex plane)."""
-    from tgear.modal import complex_modes
+    from tgear.analysis.modal import complex_modes
 
     f_r, _, lam_r, _ = complex_modes(r.matrix(lin.M), r.matrix(lin.C_total), r.matrix(lin.K_total))
     f, _, lam, _ = full

@@ -10,8 +10,8 @@ import pytest
 import xarray as xr
 
 from synthetic import synthetic_run, synthetic_sweep
-from tgear import results
-from tgear.results import ResultsError, load_results, save_results, write_summary_csv
+from tgear.io import results
+from tgear.io.results import ResultsError, load_results, save_results, write_summary_csv
 
 SPEEDS = np.linspace(1000.0, 9000.0, 9)
 

@@ -15,8 +15,8 @@ import pytest
 import xarray as xr
 
 from tgear.config import ConfigError
-from tgear.results import load_results
-from tgear.store import SweepStore, fingerprint, load_partial_sweep
+from tgear.io.results import load_results
+from tgear.runs.store import SweepStore, fingerprint, load_partial_sweep
 
 #: a cheap sweep: linear films, 8 steps per mesh period, one transient and one
 #: recorded revolution (a few seconds per speed on 2 cores)
@@ -28,7 +28,7 @@ ENV = dict(os.environ, TI_SKIP_VERSION_CHECK="ON")
 
 
 def _tgear(*args, **kw):
-    return subprocess.Popen([sys.executable, "-m", "tgear.cli", *args], env=ENV,
+    return subprocess.Popen([sys.executable, "-m", "tgear.app.cli", *args], env=ENV,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
 
 

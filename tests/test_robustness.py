@@ -7,7 +7,7 @@ Properties, each over generated input:
   succeeds or raises :class:`tgear.ConfigError` whose one-line message names the
   offending key path (or says "malformed TOML"); never another exception type;
 * results files (``load_results``): random bytes, truncated or damaged real files,
-  pickles, empty files raise :class:`tgear.results.ResultsError` naming the file and
+  pickles, empty files raise :class:`tgear.io.results.ResultsError` naming the file and
   nothing is ever unpickled;
 * bearing forces (``ShortBearing.force``, both backends): finite arrays or
   :class:`tgear.BearingError`, never NaN/inf.
@@ -35,9 +35,9 @@ from hypothesis import strategies as st
 
 import tgear
 from synthetic import synthetic_run
-from tgear.bearing import BearingError, ShortBearing
+from tgear.elements.bearing import BearingError, ShortBearing
 from tgear.config import SCHEMA, ConfigError, default_config_path, loads_config
-from tgear.results import ResultsError, load_results, save_results
+from tgear.io.results import ResultsError, load_results, save_results
 
 TEXT = default_config_path("paper_spur").read_text()
 RAW = tomllib.loads(TEXT)
@@ -546,7 +546,7 @@ def test_cli_bad_file_exits_2_with_one_line(tmp_path, name):
         path.write_bytes(TEXT.encode().replace(b"B1", b"B\xff\xfe", 1))
     else:
         path.write_text(CLI_FILES[name])
-    proc = subprocess.run([sys.executable, "-m", "tgear.cli", "info", str(path)],
+    proc = subprocess.run([sys.executable, "-m", "tgear.app.cli", "info", str(path)],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()
@@ -771,7 +771,7 @@ def test_loss_of_mesh_is_detected_and_reported():
 def test_diverging_response_is_reported_with_speed_and_time():
     """Negative damping (C → −C) makes every mode grow: the energy monitor stops the run
     with a SimulationError that names the speed and the time, long before overflow."""
-    from tgear.dynamics import SimulationError, run_dynamics, setup_dynamics
+    from tgear.dynamics.setup import SimulationError, run_dynamics, setup_dynamics
     model = tgear.build_model(tgear.load_config("paper_spur"))
     s = setup_dynamics(model, 3000.0, bearing_model="linear", mesh_model="linear",
                        steps_per_mesh=8)
@@ -783,7 +783,7 @@ def test_diverging_response_is_reported_with_speed_and_time():
 
 def test_stable_run_is_not_flagged_as_diverging():
     """The monitor's criterion on a settled response: energies that converge never trip it."""
-    from tgear.dynamics import DivergenceMonitor
+    from tgear.dynamics.setup import DivergenceMonitor
     mon = DivergenceMonitor(1000.0)
     for k in range(30):  # build-up, then a periodic state
         mon.check(1.0 - 0.5 ** k, 0.01 * k)

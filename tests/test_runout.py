@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from tgear import build_model, load_config, simulate, solve_static
-from tgear.loads import static_loads
-from tgear.mesh import quasi_static_te
-from tgear.periodic import forcing_period_meshes
-from tgear.static import static_states, transmission_error
+from tgear.model.loads import static_loads
+from tgear.elements.mesh import quasi_static_te
+from tgear.dynamics.periodic import forcing_period_meshes
+from tgear.analysis.static import static_states, transmission_error
 
 E1, PHASE1, E2 = 20e-6, 30.0, 5e-6
 

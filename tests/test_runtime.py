@@ -56,7 +56,7 @@ def test_initialises_once_in_f64():
 
 def _spur_model():
     from tgear.config import default_config_path, load_config
-    from tgear.model import build_model
+    from tgear.model.assembly import build_model
     return build_model(load_config(default_config_path("paper_spur")))
 
 
@@ -65,7 +65,7 @@ def test_prepared_launch_equals_the_ordinary_call():
     call, on the solver's two hot kernels with changing inputs in the same work
     array: bit-identical outputs, 20 states each (mesh: θ1 and q; bearings: the
     journal states)."""
-    from tgear.bearing import BearingBatch
+    from tgear.elements.bearing import BearingBatch
     from tgear.kernels import bearing as kb
     from tgear.kernels import mesh as km
     model = _spur_model()
@@ -95,7 +95,7 @@ def test_prepared_launch_falls_back_to_the_ordinary_call(monkeypatch):
     """TGEAR_PLAIN_LAUNCH=1, a non-contiguous array or an argument of another
     type give the ordinary call (same results); non-finite bearing inputs take
     force_packed's guarded path (status 2, zero outputs)."""
-    from tgear.bearing import BearingBatch
+    from tgear.elements.bearing import BearingBatch
     from tgear.kernels import mesh as km
     from tgear.kernels.runtime import prepared_launch
     model = _spur_model()
@@ -146,11 +146,11 @@ def test_kernels_compile_with_i64_literals_and_no_taichi_warning(tmp_path):
         count(a)
         print("LOOP", a.tolist())
         import tgear
-        from tgear.dynamics import setup_dynamics, run_dynamics
+        from tgear.dynamics.setup import setup_dynamics, run_dynamics
         model = tgear.build_model(tgear.load_config("paper_spur"))
         s = setup_dynamics(model, 3000.0)
         run_dynamics(s, record_revolutions=0.02, max_transient_revolutions=0.0)
-        from tgear.batch import run_batch        # the compiled batch's kernel
+        from tgear.dynamics.batch import run_batch        # the compiled batch's kernel
         run_batch([s], max_transient_revolutions=0.01, record_revolutions=0.01)
         twin = setup_dynamics(model, 3000.0, backend="numpy")
         print("STATIC", float(np.max(np.abs(s.static.displacement - twin.static.displacement))

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from tgear.shaft import (Material, Section, Shaft, TimoshenkoElement,
+from tgear.elements.shaft import (Material, Section, Shaft, TimoshenkoElement,
                          cowper_shear_coefficient, mesh_nodes)
 
 STEEL = Material(210e9, 0.3, 7800.0)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from tgear.signals import (amplitude_spectrum, dynamic_coefficient, harmonic_lines,
+from tgear.analysis.signals import (amplitude_spectrum, dynamic_coefficient, harmonic_lines,
                            modulation_index, rms, steady_state_reached)
 
 Z1, FR = 26, 80.0  # pinion teeth, rotation frequency (Hz)

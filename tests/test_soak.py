@@ -21,7 +21,7 @@ import pytest
 
 SCRIPT = r"""
 import json, sys, numpy as np, tgear
-from tgear.store import SweepStore, fingerprint
+from tgear.runs.store import SweepStore, fingerprint
 def rss():
     for line in open("/proc/self/status"):
         if line.startswith("VmRSS"):

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 import tgear
-from tgear.loads import brake_dof, static_loads
-from tgear.model import build_model
-from tgear.static import bearing_terms, solve_static
+from tgear.model.loads import brake_dof, static_loads
+from tgear.model.assembly import build_model
+from tgear.analysis.static import bearing_terms, solve_static
 
 SPEED = 5013.38
 NO_GRAVITY_NO_COUPLINGS = {"operating.gravity_m_s2": [0.0, 0.0, 0.0],
@@ -44,7 +44,7 @@ def reactions(model, res):
 
 def _elastic(model):
     import scipy.sparse as sp
-    from tgear.model import SHAFTS
+    from tgear.model.assembly import SHAFTS
     return sp.block_diag([model.shafts[s].K(springs=False) for s in SHAFTS]).toarray()
 
 
@@ -157,8 +157,8 @@ def test_rigid_te_reduces_to_mesh_only_and_flexible_adds_beam_deflection():
     the two shafts' deflections along the line of action, from a hand beam
     calculation (unit-load integrals with bending and shear, simply supported
     at the bearings, central load), within 5 %."""
-    from tgear.mesh import quasi_static_te
-    from tgear.shaft import Material, Section, cowper_shear_coefficient
+    from tgear.elements.mesh import quasi_static_te
+    from tgear.elements.shaft import Material, Section, cowper_shear_coefficient
 
     # the ISO law: its stiffness does not scale with E (Weber's would)
     stiff_film = {**NO_GRAVITY_NO_COUPLINGS, "bearing.viscosity_Pa_s": 1000.0,
@@ -208,8 +208,8 @@ def test_quasi_static_te_is_mesh_periodic():
     mesh period later is the same (TE equal to 1e-9 of its peak-to-peak), and the
     loaded mesh stiffness alternates between ISO's single- and double-contact levels,
     ratio 1.75 (1e-9)."""
-    from tgear.loads import static_loads
-    from tgear.static import static_states, transmission_error
+    from tgear.model.loads import static_loads
+    from tgear.analysis.static import static_states, transmission_error
     model = build_model(tgear.load_config("paper_spur", overrides={"mesh.stiffness_model": "iso"}))
     res = solve_static(model, SPEED, n_positions=8)
     k = res.mesh_stiffness_curve
@@ -224,7 +224,7 @@ def test_woodbury_positions_equal_dense_newton(spur, monkeypatch):
     """The positions along the mesh period solved by Woodbury about the first
     converged tangent (static._NewtonMatrix) give the transmission error, mesh
     force and stiffness curves of dense Newton solves at every iteration."""
-    import tgear.static as static
+    import tgear.analysis.static as static
     model, fast = spur
     fast.transmission_error     # solved (lazily) with the Woodbury base, before the patch
     monkeypatch.setattr(static._NewtonMatrix, "set_base", lambda self, T_nl: None)
@@ -240,7 +240,7 @@ def test_static_curves_are_solved_once_when_first_read(spur, monkeypatch):
     """solve_static leaves the positions along the mesh period unsolved (a
     dynamic set-up reads none of them); the first read of a curve solves them
     all, once, and gives the curves the fixture solved."""
-    import tgear.static as static
+    import tgear.analysis.static as static
     model, ref = spur
     ref.transmission_error      # the fixture's curves solved before the count starts
     calls = []
@@ -270,7 +270,7 @@ def test_newton_matrix_woodbury_solve_equals_the_dense_solve(spur):
     """_NewtonMatrix.solve about a base tangent, for a tangent whose nonlinear block
     differs (mesh stiffness and journal blocks changed), equals the dense solve
     (the identity itself, not only the converged Newton state)."""
-    import tgear.static as static
+    import tgear.analysis.static as static
     model, res = spur
     free = np.setdiff1d(np.arange(model.n_dof), [brake_dof(model)])
     r, T_nl, *_ = static._assemble(model, res.displacement, 0.0, res.speed_rpm * np.pi / 30,
@@ -301,7 +301,7 @@ def test_brake_or_bearing_on_a_gear_body_node(override, monkeypatch):
     """The brake DOF or a journal among the gear-body nodes (config-valid layouts):
     the nonlinear block counts each DOF once and leaves the held brake out; the
     Woodbury positions equal dense Newton solves."""
-    import tgear.static as static
+    import tgear.analysis.static as static
     model = build_model(tgear.load_config("paper_spur", overrides=override))
     fast = solve_static(model, SPEED, n_positions=4)
     fast.transmission_error     # solved (lazily) with the Woodbury base, before the patch
@@ -315,7 +315,7 @@ def test_brake_or_bearing_on_a_gear_body_node(override, monkeypatch):
 def test_positions_not_converged_name_their_own_residual(spur):
     """static_states stopped after one iteration: the error names an unconverged
     angle with that angle's residual and increment (not another row's)."""
-    import tgear.static as static
+    import tgear.analysis.static as static
     model, res = spur
     omega1 = res.speed_rpm * 2 * np.pi / 60
     F = static_loads(model)
@@ -337,7 +337,7 @@ def test_newton_from_teeth_apart_reseats_the_pinion():
     Newton rotates the pinion rigidly back into contact and converges in a few
     iterations to solve_static's state (unseated, the singular tangent sent it to
     1e9 m increments and no convergence in 60 iterations)."""
-    import tgear.static as static
+    import tgear.analysis.static as static
     stiff = {**NO_GRAVITY_NO_COUPLINGS, "pinion_shaft.body_outer_diameter_mm": 400.0,
              "gear_shaft.body_outer_diameter_mm": 400.0}
     model = build_model(tgear.load_config("paper_spur", overrides=stiff))
@@ -356,7 +356,7 @@ def test_pinion_that_cannot_reach_contact_is_a_static_error(spur, monkeypatch):
     """A mesh whose teeth never touch (every evaluation made at the pinion turned
     back by 1 rad): the seating raises a StaticError that says so instead of
     returning the rotation its doubling overflowed to."""
-    import tgear.static as static
+    import tgear.analysis.static as static
     model, _ = spur
     apart = -static._pinion_rotation(model)[model.mesh.dofs]
     cls = type(model.mesh)
@@ -371,8 +371,8 @@ def test_rigid_body_position_solves_each_shafts_equations(spur):
     equations R_sᵀ (F_ext − f_M − K X_R + F_b(X_R)) = 0 to 1e-9 of R_sᵀ F_ext
     (f_M: the mesh load of the pinion's rigid rotation), with the journals
     inside their clearances."""
-    from tgear.loads import rigid_modes
-    from tgear.static import _rigid_mesh_load
+    from tgear.model.loads import rigid_modes
+    from tgear.analysis.static import _rigid_mesh_load
     model, res = spur
     X = res.rigid_displacement
     F_ext = static_loads(model)

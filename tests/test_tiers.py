@@ -21,8 +21,8 @@ def test_tier_lists_name_existing_test_files():
 def test_bench_report_rewrites_only_below_the_marker(tmp_path, capsys):
     """tgear bench --report: the page's text above the marker stays, the tables of the
     saved run replace what was below; a file that is not a bench JSON exits 2."""
-    from tgear.bench import machine_info
-    from tgear.cli import BENCH_MARKER, main
+    from tgear.bench.suite import machine_info
+    from tgear.app.cli import BENCH_MARKER, main
     run = tmp_path / "bench.json"
     run.write_text(json.dumps({"machine": machine_info(), "taichi_init_s": 0.5, "repeats": 3,
                                "wall_s": 1.0}))

@@ -1,4 +1,4 @@
-"""Tests of the tooth-pair stiffness laws (tgear.tooth_stiffness).
+"""Tests of the tooth-pair stiffness laws (tgear.elements.tooth_stiffness).
 
 Tiers and tolerances (each stated at its assert):
 * independent formulas: Tian's angle-form potential-energy integrals (1e-10);
@@ -22,9 +22,9 @@ import pytest
 from scipy.integrate import quad
 
 from tgear.config import load_config
-from tgear.geometry import GearPair, involute
-from tgear.mesh import build_mesh
-from tgear.tooth_stiffness import (ToothSection, k_len_table, pair_stiffness_per_width,
+from tgear.elements.geometry import GearPair, involute
+from tgear.elements.mesh import build_mesh
+from tgear.elements.tooth_stiffness import (ToothSection, k_len_table, pair_stiffness_per_width,
                                    rack_root_half_angle, sainsot_coefficients,
                                    tooth_compliances, weber_contact_compliance,
                                    weber_pair_stiffness_per_width, weber_tooth_compliances)

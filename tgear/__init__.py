@@ -10,18 +10,17 @@ import os as _os
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     _os.environ.setdefault(_var, "1")
 
-from .version import __version__  # noqa: E402
-
-from .config import Config, ConfigError, load_config  # noqa: E402
-from .geometry import GearPair  # noqa: E402
-from .bearing import BearingError, ShortBearing  # noqa: E402
-from .model import Model, build_model  # noqa: E402
-from .mesh import GearMesh, quasi_static_te  # noqa: E402
-from .static import solve_static  # noqa: E402
-from .modal import modal, campbell  # noqa: E402
-from .dynamics import SimulationError  # noqa: E402
-from .sweep import simulate, sweep  # noqa: E402
-from .results import load_results, save_results  # noqa: E402
+from tgear.version import __version__  # noqa: E402
+from tgear.config import Config, ConfigError, load_config  # noqa: E402
+from tgear.elements.geometry import GearPair  # noqa: E402
+from tgear.elements.bearing import BearingError, ShortBearing  # noqa: E402
+from tgear.model.assembly import Model, build_model  # noqa: E402
+from tgear.elements.mesh import GearMesh, quasi_static_te  # noqa: E402
+from tgear.analysis.static import solve_static  # noqa: E402
+from tgear.analysis.modal import modal, campbell  # noqa: E402
+from tgear.dynamics.setup import SimulationError  # noqa: E402
+from tgear.runs.sweep import simulate, sweep  # noqa: E402
+from tgear.io.results import load_results, save_results  # noqa: E402
 
 __all__ = ["Config", "ConfigError", "load_config", "GearPair", "ShortBearing", "BearingError",
            "Model", "build_model", "GearMesh", "quasi_static_te", "solve_static", "modal",

@@ -5,7 +5,7 @@ equation is assembled as a SciPy sparse matrix and the cavitation problem is sol
 exactly (to round-off) by a primal–dual active-set iteration with a sparse direct
 solve per iteration; the Jacobian comes from the FORWARD sensitivity equations on
 the final active set (the kernel uses the adjoint), so the two paths share nothing
-but the discretisation. Physics, frames and sources: :mod:`tgear.finite_bearing`.
+but the discretisation. Physics, frames and sources: :mod:`tgear.elements.finite_bearing`.
 
 Dimensionless problem (``solve_film``)
 --------------------------------------

@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..kernels import forces as kernel_forces
-from .bearing import N_GAUSS, aligned_force
-from .mesh import mesh_contact
+from tgear.kernels import forces as kernel_forces
+from tgear.reference.bearing import N_GAUSS, aligned_force
+from tgear.reference.mesh import mesh_contact
 
 __all__ = ["ForcesWorkspace"]
 

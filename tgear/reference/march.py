@@ -5,7 +5,7 @@ The same arguments and arrays as the kernel (its module docstring), except
 ForcesWorkspace`, whose ``io``, ``bp`` are the ``io``, ``bp`` given), since the
 twin evaluates the forces with the forces twin. The speeds run one after the
 other, each step with NumPy products: the algorithm of
-:class:`tgear.batch._Lockstep` written for one speed.
+:class:`tgear.dynamics.batch._Lockstep` written for one speed.
 """
 
 from __future__ import annotations

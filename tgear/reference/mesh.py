@@ -13,21 +13,21 @@ assembled by BLAS from per-slice weights:
     S0, S1, S2 = Σ_k k, Σ_k k ξ, Σ_k k ξ² over the active points (Δ > 0, in the zone).
 
 Shapes: q (B, n_m), theta1 (B,); per-point outputs (B, n_k, n_s); see
-:class:`tgear.mesh.MeshState`. Outside the active zone Δ = f = k = 0.
+:class:`tgear.elements.mesh.MeshState`. Outside the active zone Δ = f = k = 0.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..mesh_state import MeshState
-from ..modifications import tip_relief
+from tgear.elements.mesh_state import MeshState
+from tgear.elements.modifications import tip_relief
 
 __all__ = ["mesh_contact", "MeshWorkspace"]
 
 
 def mesh_contact(mesh, q, theta1, need_K: bool = True) -> MeshState:
-    """Evaluate the mesh of ``mesh`` (a :class:`tgear.mesh.GearMesh`) at q (B, n_m), θ1 (B,)."""
+    """Evaluate the mesh of ``mesh`` (a :class:`tgear.elements.mesh.GearMesh`) at q (B, n_m), θ1 (B,)."""
     q = np.atleast_2d(np.asarray(q, dtype=float))
     theta = np.atleast_1d(np.asarray(theta1, dtype=float))
     xi, n0 = _positions(mesh, theta)

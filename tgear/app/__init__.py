@@ -1,0 +1,3 @@
+"""The applications: the ``tgear`` command line, the notebook dashboard and the text
+summaries they print.
+"""

@@ -1,0 +1,2 @@
+"""Results files: the Dataset schema of runs and sweeps, NetCDF and CSV.
+"""

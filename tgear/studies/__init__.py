@@ -1,0 +1,2 @@
+"""The source paper's study: its figures and tables recomputed (``tgear paper``).
+"""
