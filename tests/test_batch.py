@@ -13,8 +13,10 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from tgear.dynamics.batch import batch_key, run_batch
-from tgear.dynamics.setup import run_dynamics, setup_dynamics
+from tgear.dynamics.batch import batch_key
+from tgear.dynamics.run import run_batch
+from tgear.dynamics.run import run_dynamics
+from tgear.dynamics.setup import setup_dynamics
 from tgear.runs.sweep import sweep
 
 RUN = dict(max_transient_revolutions=2, record_revolutions=1)
@@ -74,7 +76,7 @@ def test_mesh_tangent_low_rank(spur, helical):
     """K_M = Q D Qᵀ (GearMesh.tangent_basis, D from the forces kernel's slice sums:
     tangent_from_sums) equals the NumPy twin's assembled K_M, spur and helical
     (where the ξ-weighted sums S1, S2 enter)."""
-    from tgear.dynamics.batch import _BatchForces
+    from tgear.dynamics.forces import BatchForces as _BatchForces
     for name, model in (("spur", spur), ("helical", helical)):
         s = setup_dynamics(model, 5013.0, steps_per_mesh=32)
         fo = _BatchForces([s])
@@ -114,7 +116,7 @@ def test_mesh_basis_helical(helical):
     Q, At, Bt = model.mesh.tangent_basis()
     W = np.vstack([model.mesh.A, model.mesh.B])
     assert np.allclose(W @ Q @ Q.T, W, atol=1e-12 * np.abs(W).max())
-    from tgear.dynamics.batch import _BatchForces
+    from tgear.dynamics.forces import BatchForces as _BatchForces
     s = setup_dynamics(model, 5013.0)
     fo = _BatchForces([s])
     xs = s.static.displacement[s.nl_dofs][None].copy()
@@ -181,37 +183,6 @@ def test_batch_speeds_share_a_step_count(spur):
     assert batch_speeds(spur, [3000.0, 4000.0], 16, steps_per_mesh=16) == ([3000.0, 4000.0], 16)
 
 
-def test_speed_the_batch_cannot_step_is_rerun_alone(spur, monkeypatch):
-    """A speed dropped from the batch (as on a Newton failure) is computed by the
-    one-speed driver: its row equals the serial sweep's exactly."""
-    import tgear.dynamics.batch as tb
-    kw = dict(steps_per_mesh=16, max_transient_revolutions=1, record_revolutions=1,
-              critical_speeds=False)
-    speeds = [3000.0, 4000.0]
-    serial = sweep(spur, speeds, **kw)
-    calls = {"n": 0}
-    step = tb._Lockstep.step
-
-    def failing(self, idx, *args):
-        calls["n"] += 1
-        if calls["n"] == 50:
-            self._drop(np.array([1]), "injected")
-        return step(self, idx, *args)
-    monkeypatch.setattr(tb._Lockstep, "step", failing)
-    monkeypatch.setattr(tb, "compiled_reason", lambda *a: "the Python steps (injection)")
-    batched = sweep(spur, speeds, batch=2, **kw)
-    assert list(batched.status.values) == ["ok", "ok"]
-    a, b = serial.sel(speed_rpm=4000.0), batched.sel(speed_rpm=4000.0)
-    assert float(a.dynamic_coefficient) == float(b.dynamic_coefficient)
-    np.testing.assert_array_equal(a.bearing_reaction_rms, b.bearing_reaction_rms)
-    assert abs(float(batched.dynamic_coefficient.sel(speed_rpm=3000.0))
-               / float(serial.dynamic_coefficient.sel(speed_rpm=3000.0)) - 1) < REL
-    # the rerun is the driver's even where the config prefers the compiled steps
-    import tgear
-    compiled = tgear.build_model(spur.config.with_overrides({"solver.engine": "compiled"}))
-    calls["n"] = 0
-    c = sweep(compiled, speeds, batch=2, **kw).sel(speed_rpm=4000.0)
-    assert float(c.dynamic_coefficient) == float(a.dynamic_coefficient)
 
 
 def test_speed_the_compiled_steps_drop_is_rerun_alone(spur, monkeypatch):
@@ -229,15 +200,22 @@ def test_speed_the_compiled_steps_drop_is_rerun_alone(spur, monkeypatch):
         rows = advance(self, idx, n0, N)
         calls["n"] += 1
         if calls["n"] == 1:
-            self.ls._drop(np.array([1]), "injected")
+            self.ls.drop(np.array([1]), "injected")
         return rows
     monkeypatch.setattr(tm.CompiledSteps, "advance", failing)
     batched = sweep(spur, speeds, batch=2, **kw)
     assert calls["n"] > 1 and list(batched.status.values) == ["ok", "ok"]
     a, b = serial.sel(speed_rpm=4000.0), batched.sel(speed_rpm=4000.0)
     assert float(a.dynamic_coefficient) == float(b.dynamic_coefficient)
+    np.testing.assert_array_equal(a.bearing_reaction_rms, b.bearing_reaction_rms)
     assert abs(float(batched.dynamic_coefficient.sel(speed_rpm=3000.0))
                / float(serial.dynamic_coefficient.sel(speed_rpm=3000.0)) - 1) < REL
+    # the rerun is the one-speed steps' even where the config prefers the compiled steps
+    import tgear
+    compiled = tgear.build_model(spur.config.with_overrides({"solver.engine": "compiled"}))
+    calls["n"] = 0
+    c = sweep(compiled, speeds, batch=2, **kw).sel(speed_rpm=4000.0)
+    assert float(c.dynamic_coefficient) == float(a.dynamic_coefficient)
 
 
 def test_cancel_keeps_the_finished_speeds(spur):
@@ -290,6 +268,12 @@ def test_finite_bearings_are_not_batched():
     with pytest.raises(ConfigError, match="engine = 'compiled' at 5000.0 rpm: the compiled "
                                           "steps do not apply \\(finite-length"):
         simulate(finite, 5000.0, engine="compiled", steps_per_mesh=16)
+    # preferred by the config: the one-speed steps run, and say why
+    prefer = tgear.build_model(finite.config.with_overrides({"solver.engine": "compiled"}))
+    ds = simulate(prefer, 5000.0, steps_per_mesh=16, max_transient_revolutions=0,
+                  record_revolutions=1, imbalance=False)
+    assert ds.attrs["engine"] == ("python (the compiled steps do not apply: finite-length "
+                                  "bearings are evaluated one speed at a time)")
     kw = dict(steps_per_mesh=16, max_transient_revolutions=0.5, record_revolutions=1,
               critical_speeds=False, imbalance=False)
     with pytest.warns(UserWarning, match="batch = 2 ignored: finite-length"):
@@ -372,28 +356,28 @@ def test_simulate_engine_is_validated_and_says_where_it_does_not_apply(spur):
     from tgear.runs.sweep import simulate
     with pytest.raises(ConfigError, match="engine = 'fast': allowed 'python'"):
         simulate(spur, 3000.0, engine="fast")
-    # no imbalance: mesh-periodic, so "auto" shoots the periodic state
+    # no imbalance: mesh-periodic, so "auto" shoots the periodic state, compiled too
     periodic = tgear.build_model(spur.config.with_overrides(
         {"operating.imbalance_pinion_mm": 0.0, "operating.imbalance_gear_mm": 0.0}))
-    with pytest.raises(ConfigError, match="engine = 'compiled' at 3000.0 rpm: the compiled "
-                                          "steps do not apply \\(the periodic steady state"):
-        simulate(periodic, 3000.0, engine="compiled", steps_per_mesh=16)
+    ds = simulate(periodic, 3000.0, engine="compiled", steps_per_mesh=16, record_revolutions=1)
+    assert ds.attrs["engine"] == "compiled"
+    assert ds.attrs["steady_state"] in ("periodic", "transient after shooting")
 
 
 def test_compiled_engine_reruns_a_speed_it_cannot_step(spur, monkeypatch):
     """A speed the compiled steps stop (Newton) is rerun by the one-speed driver, as
     in a batched sweep; a diverging one is an error with the batch's message."""
-    import tgear.dynamics.batch
+    import tgear.dynamics.run
     from tgear.dynamics.setup import SimulationError
     from tgear.runs.sweep import simulate
     kw = dict(steps_per_mesh=16, max_transient_revolutions=0, record_revolutions=1)
     ref = simulate(spur, 4000.0, **kw)
-    monkeypatch.setattr(tgear.dynamics.batch, "run_batch",
+    monkeypatch.setattr(tgear.dynamics.run, "run_batch",
                         lambda *a, **k: ({}, {0: (True, "at 4000.0 rpm: Newton failed")}))
     b = simulate(spur, 4000.0, engine="compiled", **kw)
     assert b.attrs["engine"] == "python (the compiled steps stopped at 4000.0 rpm: Newton failed)"
     np.testing.assert_array_equal(ref.mesh_force.values, b.mesh_force.values)
-    monkeypatch.setattr(tgear.dynamics.batch, "run_batch",
+    monkeypatch.setattr(tgear.dynamics.run, "run_batch",
                         lambda *a, **k: ({}, {0: (False, "diverging response at 4000 rpm")}))
     with pytest.raises(SimulationError, match="diverging response at 4000 rpm"):
         simulate(spur, 4000.0, engine="compiled", **kw)
@@ -416,6 +400,5 @@ def test_solver_engine_of_the_config_is_the_default_and_falls_back_where_it_cann
     assert float(sw.dynamic_coefficient[0]) == float(a.dynamic_coefficient)
     periodic = tgear.build_model(compiled.config.with_overrides(
         {"operating.imbalance_pinion_mm": 0.0, "operating.imbalance_gear_mm": 0.0}))
-    c = simulate(periodic, 4000.0, **kw)
-    assert c.attrs["engine"] == ("python (the compiled steps do not apply: the periodic "
-                                 "steady state (shooting) steps one step at a time)")
+    c = simulate(periodic, 4000.0, **kw)         # the shooting runs compiled too
+    assert c.attrs["engine"] == "compiled"

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 import tgear
-from tgear.dynamics.setup import SimulationError, run_dynamics, setup_dynamics
+from tgear.dynamics.setup import SimulationError, setup_dynamics
+from tgear.dynamics.run import run_dynamics
 from tgear.model.assembly import build_model
 from tgear.runs.sweep import simulate, sweep
 
@@ -88,7 +89,7 @@ def test_spur_entry_overshoot_converges_with_the_time_step():
     has not died out at the next entry: the single-pair zone lasts
     (2 − ε_α) T_m ≈ 1.9 ms at 300 rpm, the mesh mode's decay time ≈ 2.4 ms).
     """
-    from tgear.dynamics.setup import contact_event_phases
+    from tgear.dynamics.events import contact_event_phases
     spur = build_model(tgear.load_config("paper_spur", overrides={"mesh.stiffness_model": "iso"}))
     assert len(contact_event_phases(spur.mesh)) == 2           # entry and exit of a line
     Rs = []
@@ -107,7 +108,7 @@ def test_contact_events_never_make_near_zero_sub_steps():
     """Event offsets in the step grid (``event_offsets``): an event within
     EVENT_SNAP of a step boundary moves onto it, so no sub-step is shorter than
     EVENT_SNAP Δt; the exact instant still times the force evaluations."""
-    from tgear.dynamics.setup import EVENT_SNAP, event_offsets
+    from tgear.dynamics.events import EVENT_SNAP, event_offsets
     N = 32
     ev = event_offsets([0.0, 0.75781585, 5.0 / N + 2e-9 / N, 9.0 / N - 2e-9 / N], N)
     assert ev[N - 1] == [(1.0, 1.0, 1.0)]               # phase 0: the end of the last step

@@ -7,7 +7,8 @@ import pytest
 
 from tgear.elements.bearing import BearingBatch, BearingError
 from tgear.config import load_config
-from tgear.dynamics.setup import _Forces, forces_workspace, setup_dynamics
+from tgear.dynamics.forces import SpeedForces as _Forces, forces_workspace
+from tgear.dynamics.setup import setup_dynamics
 from tgear.kernels.forces import ForcesWorkspace as KernelWorkspace
 from tgear.model.assembly import build_model
 from tgear.reference.forces import ForcesWorkspace as TwinWorkspace

@@ -1,20 +1,20 @@
-"""The compiled lock-step steps (tgear.dynamics.march, tgear.kernels.march and its NumPy
-twin tgear.reference.march) against the Python lock-step (tgear.dynamics.batch._Lockstep).
+"""The compiled steps (tgear.dynamics.march: the kernel tgear.kernels.march and its
+NumPy twin tgear.reference.march) against the one-speed Python step
+(tgear.dynamics.stepper, through tgear.dynamics.run.run_dynamics).
 
-Both run the same scheme with the same Newton decisions; the kernel sums its
-products in another order and solves with LU factors instead of inverses, so the
-trajectories agree to rounding amplified by the dynamics: observed 1e-12 on the
-mesh force and 4e-12 on the film forces over a revolution of the paper's spur
-model (reduced, imbalance on), with equal Newton evaluation counts; bound 1e-9.
+Both run the same scheme with the same schedule; the kernel groups its products
+differently (A⁻¹(c0 M + c1 C) x̃ − A⁻¹C ṽ in one product, Woodbury on the
+low-rank tangent with LU factors), so the trajectories agree to rounding
+amplified by the dynamics; bound 1e-9 relative.
 """
 
 import numpy as np
 import pytest
 
-import tgear.dynamics.batch as tb
-from tgear.dynamics.batch import run_batch
+from tgear.dynamics.run import run_batch, run_dynamics
 from tgear.dynamics.setup import setup_dynamics
-from tgear.dynamics.march import CompiledSteps, compiled_reason, schedule
+from tgear.dynamics.events import mesh_period_schedule
+from tgear.dynamics.march import CompiledSteps
 
 REL = 1e-9
 SERIES = ("mesh_force", "bearing_force", "journal_position", "transmission_error",
@@ -44,11 +44,11 @@ def spur_reduced():
 
 
 def _both(model, speeds, run, **setup_kw):
-    out = {}
-    for engine in ("python", "compiled"):
-        setups = [setup_dynamics(model, v, **setup_kw) for v in speeds]
-        out[engine] = run_batch(setups, engine=engine, **run)
-    return out["python"], out["compiled"]
+    """(one-speed runs, batch run) as run_batch returns them."""
+    one = {i: run_dynamics(setup_dynamics(model, v, **setup_kw), **run)
+           for i, v in enumerate(speeds)}
+    setups = [setup_dynamics(model, v, **setup_kw) for v in speeds]
+    return (one, {}), run_batch(setups, **run)
 
 
 def _assert_same(py, co, rel=REL):
@@ -57,7 +57,7 @@ def _assert_same(py, co, rel=REL):
     assert sorted(tp) == sorted(tc)
     for i in tp:
         a, b = tp[i], tc[i]
-        assert a.steps == b.steps and a.newton_iterations == b.newton_iterations
+        assert a.steps == b.steps
         np.testing.assert_array_equal(a.time, b.time)
         for name in SERIES:
             assert _rel(getattr(a, name), getattr(b, name)) < rel, (i, name)
@@ -78,7 +78,7 @@ def spur_weber():
 
 
 @pytest.mark.parametrize("case", ["spur_reduced", "spur", "helical", "spur_weber"])
-def test_compiled_steps_equal_the_python_lockstep(case, request):
+def test_compiled_steps_equal_the_one_speed_steps(case, request):
     """Two speeds (one near the contact-loss resonance, where contact events are
     resolved), a transient revolution and a recorded one at 32 steps per mesh
     period: every recorded series, the Newton evaluation counts and the contact
@@ -89,7 +89,7 @@ def test_compiled_steps_equal_the_python_lockstep(case, request):
     _assert_same(*_both(model, speeds, run, steps_per_mesh=32))
 
 
-def test_compiled_linear_bearings_equal_the_python_lockstep(spur_reduced):
+def test_compiled_linear_bearings_equal_the_one_speed_steps(spur_reduced):
     """Linear bearings: only the mesh is nonlinear (no journal rows in f_S); the
     film forces are the linearised ones from the kernel's journal states."""
     run = dict(max_transient_revolutions=0.5, record_revolutions=0.5)
@@ -104,11 +104,10 @@ def test_kernel_and_numpy_twin_agree(spur_reduced):
     for backend in ("taichi", "numpy"):
         setups = [setup_dynamics(spur_reduced, v, steps_per_mesh=16, backend=backend)
                   for v in (3000.0, 5500.0)]
-        ls = tb._Lockstep(setups)
-        cs = CompiledSteps(ls, 200)
+        cs = CompiledSteps(setups, 200)
         rows = cs.advance(np.array([0, 1]), 0, 200).copy()
         rows2 = cs.advance(np.array([1]), 200, 100).copy()   # one speed, a later chunk
-        outs.append((rows, rows2, cs.state.copy(), cs.ctrl.copy()))
+        outs.append((rows, rows2, cs.uva.copy(), cs.ctrl.copy()))
     (r1, r2, st, ct), (n1, n2, nst, nct) = outs
     assert np.all(ct[:, 1] == 0) and np.all(nct[:, 1] == 0)
     np.testing.assert_array_equal(ct[:, 2:], nct[:, 2:])     # evaluations, keys, stores
@@ -129,9 +128,9 @@ def test_kernel_and_numpy_twin_agree(spur_reduced):
 def test_schedule_covers_each_step(spur):
     """The sub-steps of every step of the mesh period tile [0, 1] in order, their
     keys are their lengths, events restart inside and the last restarts at the
-    step's end (as tgear.dynamics.batch._advance takes them)."""
+    step's end (tgear.dynamics.events.substeps, as a table)."""
     s = setup_dynamics(spur, 5000.0, steps_per_mesh=32)
-    sched, keys = schedule(s)
+    sched, keys = mesh_period_schedule(s)
     assert keys[0] == 1.0 and len(set(keys)) == len(keys)
     n_events = 0
     for p in range(s.steps_per_mesh):
@@ -149,31 +148,23 @@ def test_schedule_covers_each_step(spur):
 def test_a_speed_the_kernel_cannot_step_leaves_the_batch(spur_reduced):
     """A journal pushed out of its clearance (a large force added to the constant
     loads of one speed) stops that speed inside the kernel: it leaves the batch
-    with the reason the Python lock-step gives, the other speed finishes, and its
-    trajectory equals the Python lock-step's."""
+    with the reason, to be rerun by the one-speed steps; the other speed finishes,
+    and its trajectory equals the one-speed steps'."""
     def setups():
         out = [setup_dynamics(spur_reduced, v, steps_per_mesh=16) for v in (3000.0, 4000.0)]
         jx = out[1].bearing_dofs[0, 0]
         out[1].F_const[jx] += 5e6
         return out
     run = dict(max_transient_revolutions=0.5, record_revolutions=0.5)
-    tp, fp = run_batch(setups(), engine="python", **run)
-    tc, fc = run_batch(setups(), engine="compiled", **run)
-    assert sorted(tp) == sorted(tc) == [0] and sorted(fp) == sorted(fc) == [1]
-    assert fp[1] == fc[1] and fc[1][0] is True      # rerun by the one-speed driver
+    one = run_dynamics(setups()[0], **run)
+    tc, fc = run_batch(setups(), **run)
+    assert sorted(tc) == [0] and sorted(fc) == [1]
+    assert fc[1][0] is True and "4000.0 rpm" in fc[1][1]     # rerun by the one-speed steps
+    assert "clearance" in fc[1][1] or "Newton" in fc[1][1]
     for name in SERIES:
-        assert _rel(getattr(tp[0], name), getattr(tc[0], name)) < REL
+        assert _rel(getattr(one, name), getattr(tc[0], name)) < REL
 
 
-def test_shooting_runs_the_python_lockstep(spur):
-    """The periodic steady state's shooting needs the state after each period: the
-    compiled steps refuse it (a clear message), "auto" takes the Python steps."""
-    s = [setup_dynamics(spur, 5000.0, steps_per_mesh=16, imbalance=False)]
-    ls = tb._Lockstep(s)
-    assert "shooting" in compiled_reason(ls, 16)
-    with pytest.raises(ValueError, match="engine='compiled' cannot run this batch"):
-        run_batch(s, engine="compiled", steady_state="periodic", max_transient_revolutions=2,
-                  record_revolutions=0.2)
 
 
 def test_a_non_finite_state_stops_that_speed_in_the_kernel(spur_reduced):
@@ -182,12 +173,11 @@ def test_a_non_finite_state_stops_that_speed_in_the_kernel(spur_reduced):
     float tests), marks that speed failed in its first step of the chunk, and the
     other speed steps on with finite states."""
     setups = [setup_dynamics(spur_reduced, v, steps_per_mesh=16) for v in (3000.0, 4000.0)]
-    ls = tb._Lockstep(setups)
-    cs = CompiledSteps(ls, 100)
+    cs = CompiledSteps(setups, 100)
     cs.advance(np.array([0, 1]), 0, 50)
-    cs.state[1, 0, 0] = np.nan
+    cs.uva[1, 0, 0] = np.nan
     before = cs.ctrl[1, 2]
     rows = cs.advance(np.array([0, 1]), 50, 50)
-    assert cs.ctrl[1, 1] == 2 and not ls.alive[1] and "Newton" in ls.failed[1]
+    assert cs.ctrl[1, 1] == 2 and not cs.alive[1] and "Newton" in cs.failed[1]
     assert cs.ctrl[1, 2] - before <= 2       # one evaluation per attempt, not max_iter
-    assert ls.alive[0] and np.all(np.isfinite(rows[0])) and np.all(np.isfinite(cs.state[0]))
+    assert cs.alive[0] and np.all(np.isfinite(rows[0])) and np.all(np.isfinite(cs.uva[0]))

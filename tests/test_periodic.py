@@ -206,7 +206,7 @@ def _summary(s, traj):
 def spur_runs(spur_model):
     """One speed, no imbalance (mesh-periodic): a tight transient (steady
     tolerance 1e-5) as the reference, the default transient and the shooting."""
-    from tgear.dynamics.setup import run_dynamics
+    from tgear.dynamics.run import run_dynamics
     s = _setup(spur_model, 5000.0, imbalance=False)
     ref = run_dynamics(s, record_revolutions=1, steady_tolerance=1e-5, max_transient_revolutions=40,
                        steady_state="transient")
@@ -247,7 +247,7 @@ def test_shot_record_is_periodic(spur_runs):
 def test_not_converged_goes_on_with_a_transient(spur_model, monkeypatch):
     """A shooting cut short (two maps) leaves its best state to the transient, which
     settles as usual: R within 1e-3 of the reference, the result says so."""
-    from tgear.dynamics.setup import run_dynamics
+    from tgear.dynamics.run import run_dynamics
     monkeypatch.setattr(P, "MAX_PERIODS", 2)
     s = _setup(spur_model, 5000.0, imbalance=False)
     traj = run_dynamics(s, record_revolutions=1, steady_state="periodic")
@@ -264,7 +264,7 @@ def test_rejected_shot_state_goes_on_with_a_transient(spur_model, monkeypatch):
     the record is taken again: the result says rejected, R stays that of the
     transient within 1e-3. verify itself: the converged state passes with a drift
     below the tolerance, a perturbed one fails."""
-    from tgear.dynamics.setup import run_dynamics
+    from tgear.dynamics.run import run_dynamics
     s = _setup(spur_model, 5000.0, imbalance=False)
     calls = []
     real = P.Shooting.verify
@@ -288,7 +288,8 @@ def test_continuation_starts_the_shooting_closer(spur_runs, spur_model):
     """From the neighbouring speed's final state (continued_state) the shooting
     starts closer — the first period map's relative residual is smaller than from
     the static state — and needs no more periods."""
-    from tgear.dynamics.setup import continued_state, run_dynamics
+    from tgear.dynamics.setup import continued_state
+    from tgear.dynamics.run import run_dynamics
     s, ref, tra, per = spur_runs
     s2 = _setup(spur_model, 5100.0, imbalance=False)
     cold = run_dynamics(s2, record_revolutions=1, steady_state="periodic")
@@ -302,11 +303,12 @@ def test_continuation_starts_the_shooting_closer(spur_runs, spur_model):
 
 
 def test_batch_shoots_as_the_one_speed_driver(spur_model, monkeypatch):
-    """Three speeds shot in lock step: the records and iteration counts of the
-    one-speed driver (1e-9), its shooting residuals (1e-6: ratios of small
-    norms); a speed whose shooting is cut short leaves the batch for a rerun."""
-    from tgear.dynamics.batch import run_batch
-    from tgear.dynamics.setup import run_dynamics
+    """Three speeds shot in lock step on the compiled steps: the records of the
+    one-speed steps (1e-9), their shooting residuals (1e-6: ratios of small
+    norms); a speed whose shooting is cut short goes on with a transient in the
+    batch, as the one-speed run does."""
+    from tgear.dynamics.run import run_batch
+    from tgear.dynamics.run import run_dynamics
     setups = [_setup(spur_model, sp, imbalance=False) for sp in (3500.0, 4500.0, 6000.0)]
     serial = [run_dynamics(s, record_revolutions=0.5, steady_state="periodic") for s in setups]
     out, failures = run_batch(setups, record_revolutions=0.5, steady_state="periodic")
@@ -321,13 +323,18 @@ def test_batch_shoots_as_the_one_speed_driver(spur_model, monkeypatch):
         assert abs(b.mesh_force_peak / a.mesh_force_peak - 1) < 1e-9
     monkeypatch.setattr(P, "MAX_PERIODS", 2)
     out, failures = run_batch(setups[:1], record_revolutions=0.5, steady_state="periodic")
-    assert not out and failures[0][0] is True and "not periodic" in failures[0][1]
+    one = run_dynamics(setups[0], record_revolutions=0.5, steady_state="periodic")
+    assert not failures and not out[0].periodic.converged
+    assert "not periodic" in out[0].periodic.message
+    assert out[0].steps == one.steps and out[0].transient_revolutions == one.transient_revolutions
+    assert abs(out[0].mesh_force_peak / one.mesh_force_peak - 1) < 1e-9
 
 
-def test_batch_hands_a_rejected_shot_state_to_the_one_speed_driver(spur_model, monkeypatch):
+def test_batch_goes_on_from_a_rejected_shot_state(spur_model, monkeypatch):
     """A speed whose record does not repeat its shot state (verify fails; forced)
-    leaves the batch with a rerun flag and the verify message."""
-    from tgear.dynamics.batch import run_batch
+    goes on with a transient in the batch and records again, as the one-speed
+    run does; the result carries the verify message."""
+    from tgear.dynamics.run import run_batch
 
     def reject(self, x_end, tolerance):
         self.record_drift, self.converged = 1.0, False
@@ -335,5 +342,9 @@ def test_batch_hands_a_rejected_shot_state_to_the_one_speed_driver(spur_model, m
         return False
     monkeypatch.setattr(P.Shooting, "verify", reject)
     s = _setup(spur_model, 4500.0, imbalance=False)
+    from tgear.dynamics.run import run_dynamics
     out, failures = run_batch([s], record_revolutions=0.5, steady_state="periodic")
-    assert not out and failures[0][0] is True and "drifted (test)" in failures[0][1]
+    one = run_dynamics(s, record_revolutions=0.5, steady_state="periodic")
+    assert not failures and "drifted (test)" in out[0].periodic.message
+    assert out[0].steps == one.steps and out[0].transient_revolutions == one.transient_revolutions
+    assert out[0].transient_revolutions > out[0].periodic.periods / 26 + 0.5

@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 import tgear
-from tgear.dynamics.batch import run_batch
-from tgear.dynamics.setup import continued_state, run_dynamics, setup_dynamics
+from tgear.dynamics.run import run_batch
+from tgear.dynamics.setup import continued_state, setup_dynamics
+from tgear.dynamics.run import run_dynamics
 from tgear.model.assembly import build_model
 
 RUN = dict(max_transient_revolutions=3, record_revolutions=1)

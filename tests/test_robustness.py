@@ -771,7 +771,8 @@ def test_loss_of_mesh_is_detected_and_reported():
 def test_diverging_response_is_reported_with_speed_and_time():
     """Negative damping (C → −C) makes every mode grow: the energy monitor stops the run
     with a SimulationError that names the speed and the time, long before overflow."""
-    from tgear.dynamics.setup import SimulationError, run_dynamics, setup_dynamics
+    from tgear.dynamics.setup import SimulationError, setup_dynamics
+    from tgear.dynamics.run import run_dynamics
     model = tgear.build_model(tgear.load_config("paper_spur"))
     s = setup_dynamics(model, 3000.0, bearing_model="linear", mesh_model="linear",
                        steps_per_mesh=8)
@@ -783,7 +784,7 @@ def test_diverging_response_is_reported_with_speed_and_time():
 
 def test_stable_run_is_not_flagged_as_diverging():
     """The monitor's criterion on a settled response: energies that converge never trip it."""
-    from tgear.dynamics.setup import DivergenceMonitor
+    from tgear.dynamics.run import DivergenceMonitor
     mon = DivergenceMonitor(1000.0)
     for k in range(30):  # build-up, then a periodic state
         mon.check(1.0 - 0.5 ** k, 0.01 * k)

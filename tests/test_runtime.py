@@ -146,11 +146,12 @@ def test_kernels_compile_with_i64_literals_and_no_taichi_warning(tmp_path):
         count(a)
         print("LOOP", a.tolist())
         import tgear
-        from tgear.dynamics.setup import setup_dynamics, run_dynamics
+        from tgear.dynamics.setup import setup_dynamics
+        from tgear.dynamics.run import run_dynamics
         model = tgear.build_model(tgear.load_config("paper_spur"))
         s = setup_dynamics(model, 3000.0)
         run_dynamics(s, record_revolutions=0.02, max_transient_revolutions=0.0)
-        from tgear.dynamics.batch import run_batch        # the compiled batch's kernel
+        from tgear.dynamics.run import run_batch
         run_batch([s], max_transient_revolutions=0.01, record_revolutions=0.01)
         twin = setup_dynamics(model, 3000.0, backend="numpy")
         print("STATIC", float(np.max(np.abs(s.static.displacement - twin.static.displacement))

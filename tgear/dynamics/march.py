@@ -1,24 +1,26 @@
-"""The lock-step batch's steps compiled: :mod:`tgear.kernels.march` (or its
-NumPy twin, :mod:`tgear.reference.march`) runs a chunk of steps of every speed
-of a batch in one launch.
+"""The compiled steps: :mod:`tgear.kernels.march` (or its NumPy twin,
+:mod:`tgear.reference.march`) runs a chunk of steps of every speed of a batch —
+one speed, or B speeds in lock step — in one launch.
 
-:class:`CompiledSteps` packs a :class:`tgear.dynamics.batch._Lockstep` — its per-step-
-length matrices (:class:`tgear.dynamics.batch._Stacked`), the restarts' M⁻¹, C, K, the
-imbalance rows, the contact-event schedule of the mesh period — into the
+:class:`CompiledSteps` packs a :class:`tgear.dynamics.batch.BatchState` — the
+Newmark matrices per step length (:class:`tgear.dynamics.batch.StackedSteps`),
+the restarts' M⁻¹, C, K, the imbalance rows, the contact-event schedule of the
+mesh period (:func:`tgear.dynamics.events.mesh_period_schedule`) — into the
 kernel's arrays once, and then advances the speeds of ``idx`` by N steps per
-call, returning one output row per step (:func:`out_layout`:
-the quantities :func:`tgear.dynamics.batch.run_batch` records). The lock-step's U, V, A
-become views of the kernel's state, so the batch driver reads the states
-between chunks as before. Eligible: :func:`compiled_reason`.
+call, returning one output row per step (:func:`out_layout`: what the run
+tracker, :class:`tgear.dynamics.run.RunTracker`, records). It has the interface
+of the one-speed steps (:class:`tgear.dynamics.stepper.OneSpeedSteps`).
+Eligible: :func:`tgear.dynamics.batch.batchable`.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from tgear.dynamics.setup import EVENT_EPS
+from tgear.dynamics.batch import BatchState, batchable
+from tgear.dynamics.events import mesh_period_schedule, restart_time
 
-__all__ = ["CompiledSteps", "batchable", "compiled_reason", "out_layout"]
+__all__ = ["CompiledSteps", "one_speed_reason", "out_layout"]
 
 
 def out_layout(nb: int, nk: int) -> dict:
@@ -35,91 +37,26 @@ def out_layout(nb: int, nk: int) -> dict:
     return o
 
 
-def compiled_reason(ls, n_period) -> str | None:
-    """None when the lock-step ``ls`` can run compiled, else why not."""
-    return _reason(n_period, ls.forces.mesh)
-
-
-def batchable(model, bearing_model="nonlinear") -> str | None:
-    """None when the model's sweeps with ``bearing_model`` can be batched, else why
-    not (a message): the nonlinear finite-length bearings have no batched
-    evaluation (linear bearings are part of the linear structure)."""
-    from tgear.elements.finite_bearing import FiniteBearing
-    if bearing_model != "nonlinear":
-        return None
-    if any(isinstance(b.bearing, FiniteBearing) for b in model.bearings):
-        return "finite-length bearings are evaluated one speed at a time"
-    return None
-
-
-def one_speed_reason(setup, **run_options) -> str | None:
-    """None when the compiled steps can run ``setup``'s speed alone
-    (``run_options`` as :func:`tgear.dynamics.batch.run_batch` takes them:
-    ``record_revolutions``, ``max_transient_revolutions``, ``steady_tolerance``),
-    else why not — the checks of :func:`tgear.dynamics.batch.run_batch` and
-    :func:`compiled_reason`, made before any step."""
-    from tgear.dynamics.setup import run_schedule
-    why = batchable(setup.model, setup.bearing_model)
-    if why:
-        return why
-    n_period = run_schedule(setup, run_options.get("record_revolutions"),
-                            run_options.get("max_transient_revolutions"),
-                            run_options.get("steady_tolerance"))[5]
-    return _reason(n_period, setup.model.mesh if setup.mesh_model == "nonlinear" else None)
-
-
-def _reason(n_period, mesh) -> str | None:
-    if n_period:
-        return "the periodic steady state (shooting) steps one step at a time"
-    if mesh is not None and not mesh.slice_table_fits:
-        return "the mesh grid is too fine for the slice-product table"
-    return None
-
-
-def schedule(s0) -> tuple:
-    """(sched (spm, 1 + 6 E), step lengths [1.0, …]) of the mesh period: per step,
-    its sub-steps (key, u0, u, time shift, restart offset, restart kind) as
-    :func:`tgear.dynamics.batch._advance` takes them (:meth:`DynamicSetup.step_events`)."""
-    spm = s0.steps_per_mesh
-    keys = [1.0]
-    rows = []
-    for p in range(spm):
-        subs = []
-        events = s0.step_events(p)
-        if not events:
-            subs.append((1.0, 0.0, 1.0, 0.0, 0.0, 0))
-        else:
-            u0 = 0.0
-            for u, u_before, u_after in events:
-                subs.append((round(u - u0, 9), u0, u, u_before - u - EVENT_EPS,
-                             u_after + EVENT_EPS, 1))
-                u0 = u
-            if u0 < 1.0:
-                subs.append((round(1.0 - u0, 9), u0, 1.0, 0.0, 1.0, 2))
-        rows.append(subs)
-        for sub in subs:
-            if sub[0] not in keys:
-                keys.append(sub[0])
-    E = max(len(r) for r in rows)
-    sched = np.zeros((spm, 1 + 6 * E))
-    for p, subs in enumerate(rows):
-        sched[p, 0] = len(subs)
-        for e, (key, u0, u, shift, roff, kind) in enumerate(subs):
-            sched[p, 1 + 6 * e:7 + 6 * e] = (keys.index(key), u0, u, shift, roff, kind)
-    return sched, keys
+def one_speed_reason(setup) -> str | None:
+    """None when the compiled steps can run ``setup``'s speed, else why not
+    (:func:`tgear.dynamics.batch.batchable`), decided before any step."""
+    return batchable(setup.model, setup.bearing_model, setup.mesh_model)
 
 
 class CompiledSteps:
-    """The kernel's arrays for the lock-step ``ls`` and its chunks of steps.
+    """The compiled steps of the speeds of ``setups`` (one :func:`tgear.dynamics.
+    batch.batch_key`) from ``initial`` (per speed (U, V)) or their static states:
+    the kernel's arrays, and its chunks of steps (:meth:`advance`).
 
     ``max_steps``: the longest chunk (one revolution)."""
 
     STATUS = {1: "bearing state outside the clearance",
               2: "Newton did not converge in the batch"}
 
-    def __init__(self, ls, max_steps: int):
+    def __init__(self, setups, max_steps: int, initial=None):
         from tgear.kernels.march import PF, PI, scratch_size
-        setups = ls.setups
+        ls = BatchState(setups, initial=initial)
+        self.setups = setups
         s0 = setups[0]
         fo = ls.forces
         B, n = len(setups), s0.M.shape[0]
@@ -128,7 +65,7 @@ class CompiledSteps:
         rm = fo.Q.shape[1]
         r = fo.U.shape[1]
         self.backend = s0.backend
-        self.sched, keys = schedule(s0)
+        self.sched, keys = mesh_period_schedule(s0)
         K = len(keys)
         nr = len(s0.unbalance.rows) if s0.imbalance else 0
         W1 = 2 * n + 1 + 2 * nr + s
@@ -137,7 +74,7 @@ class CompiledSteps:
         self.G = np.zeros((B, K, max(r, 1), max(r, 1)))
         self.coef = np.zeros((B, K, 4))
         for k, key in enumerate(keys):
-            st = ls.stacked(key)
+            st = ls.stacked(key)      # packed here: the kernel's copy is the one used
             self.stepm[:, k, :, :2 * n] = st.PQ
             self.stepm[:, k, :, 2 * n] = st.AF
             self.stepm[:, k, :, 2 * n + 1:2 * n + 1 + 2 * nr] = st.H
@@ -145,7 +82,6 @@ class CompiledSteps:
             if s:
                 self.YU[:, k, :s, :r], self.G[:, k, :r, :r] = st.YU, st.G
             self.coef[:, k] = np.stack([st.dt, st.c0, st.c1, np.full(B, key)], axis=1)
-            ls._stacked.pop(key)        # the kernel's copy is the one used
         self.sysm = np.zeros((B, n, 3 * n + 1))
         self.unb = np.zeros((B, max(nr, 1), 5))
         for b, su in enumerate(setups):
@@ -168,9 +104,10 @@ class CompiledSteps:
         self.ix = np.concatenate([np.asarray(ls.nl, np.int32).ravel(),
                                   np.asarray(s0.bearing_dofs, np.int32).ravel(),
                                   [p_te, g_te]]).astype(np.int32)
-        self.state = np.zeros((B, 3, n))
-        self.state[:, 0], self.state[:, 1], self.state[:, 2] = ls.U, ls.V, ls.A
-        ls.U, ls.V, ls.A = self.state[:, 0], self.state[:, 1], self.state[:, 2]
+        self.uva = np.zeros((B, 3, n))
+        self.uva[:, 0], self.uva[:, 1], self.uva[:, 2] = ls.U, ls.V, ls.A
+        # the batch state's U, V, A are views of the kernel's state
+        ls.U, ls.V, ls.A = self.uva[:, 0], self.uva[:, 1], self.uva[:, 2]
         self.Lv = np.zeros((B, K, 3, max(s, 1)))
         self.Lm = np.zeros((B, K, 3, max(r, 1), max(r, 1)))
         self.Lj = np.zeros((B, K, max(nb, 1), 4))
@@ -198,6 +135,26 @@ class CompiledSteps:
         assert len(self.pf) == len(PF)
         self.has_mesh = fo.mesh is not None
         self.ls = ls
+        self.alive, self.failed, self.iterations = ls.alive, ls.failed, ls.iterations
+        self.errors = {}
+
+    def state(self, b: int) -> tuple:
+        """(U, V) of speed b now (copies)."""
+        return self.uva[b, 0].copy(), self.uva[b, 1].copy()
+
+    def set_state(self, b: int, x, n: int) -> None:
+        """Speed b restarts from x = [U, V] at the start of step n: the acceleration
+        from the equation of motion; Newton's next start is the step's predictor."""
+        ls = self.ls
+        self.uva[b, 0], self.uva[b, 1] = np.split(np.asarray(x, float), 2)
+        self.ctrl[b, 3] = -1
+        idx = np.array([b])
+        ls.restart(idx, restart_time(self.setups[b], n, ls.dt[idx]))
+
+    def revive(self, b: int) -> None:
+        """Speed b steps again after a failure (the caller sets a new state)."""
+        self.alive[b] = True
+        self.failed.pop(b, None)
 
     def _march(self):
         if self.backend == "taichi":
@@ -205,7 +162,7 @@ class CompiledSteps:
         else:
             from tgear.reference.march import march
         march(self.stepm, self.YU, self.G, self.coef, self.sysm, self.unb, self.spd, self.Qm,
-              self.Wt, self.ix, self.sched, self.state, self.Lv, self.Lm, self.Lj, self.ctrl,
+              self.Wt, self.ix, self.sched, self.uva, self.Lv, self.Lm, self.Lj, self.ctrl,
               self.scr, self.wm, self.io, self.bp, self.out, self.pi, self.pf, self.has_mesh)
 
     def advance(self, idx, n0: int, N: int) -> np.ndarray:
@@ -224,7 +181,7 @@ class CompiledSteps:
         ls.iterations[idx] = self.ctrl[idx, 2]
         status = self.ctrl[idx, 1]
         for j in np.flatnonzero(status):
-            ls._drop([idx[j]], self.STATUS.get(int(status[j]), f"status {status[j]}"))
-        bad = ~np.isfinite(self.state[idx].reshape(len(idx), -1).sum(axis=1))
-        ls._drop(idx[bad & (status == 0)], "the state is not finite")
+            ls.drop([idx[j]], self.STATUS.get(int(status[j]), f"status {status[j]}"))
+        bad = ~np.isfinite(self.uva[idx].reshape(len(idx), -1).sum(axis=1))
+        ls.drop(idx[bad & (status == 0)], "the state is not finite")
         return self.out[idx, :N]

@@ -272,7 +272,14 @@ def _ocvirk_eccentricity(s_s, eps_max):
 
 class JournalGeometry:
     """Geometry shared by the plain journal bearing models (short and finite):
-    needs the attributes diameter, length, clearance, viscosity."""
+    needs the attributes diameter, length, clearance, viscosity.
+
+    ``finite_length``: whether the model solves the Reynolds equation over the
+    bearing's finite length (:class:`tgear.elements.finite_bearing.FiniteBearing`)
+    or takes the short-bearing closed form; the batched and compiled steps
+    evaluate the short form only."""
+
+    finite_length = False
 
     def _check_geometry(self):
         """BearingError unless D, L, C, μ are finite and > 0 and C < D/2."""

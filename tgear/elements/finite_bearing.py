@@ -163,6 +163,8 @@ class FiniteBearing(JournalGeometry):
     evaluation); not with ``cavitation = "jfo"``.
     """
 
+    finite_length = True
+
     diameter: float
     length: float
     clearance: float
@@ -485,8 +487,8 @@ def force_many_mixed(bearings, states, short_backend="taichi", finite_backend="d
     bearings = list(bearings)
     states = np.asarray(states, dtype=float)
     res = np.zeros(states.shape[:2] + (11,)) if out is None else out
-    fin = [k for k, b in enumerate(bearings) if isinstance(b, FiniteBearing)]
-    sho = [k for k, b in enumerate(bearings) if not isinstance(b, FiniteBearing)]
+    fin = [k for k, b in enumerate(bearings) if b.finite_length]
+    sho = [k for k, b in enumerate(bearings) if not b.finite_length]
     if sho:
         res[sho] = short_force_many([bearings[k] for k in sho], states[sho],
                                     backend=short_backend)
@@ -522,7 +524,7 @@ class FiniteBearingBatch:
     def __init__(self, bearings, m=1, backend="taichi"):
         self.bearings = list(bearings)
         self.names = [b.name for b in self.bearings]
-        if not all(isinstance(b, FiniteBearing) for b in self.bearings):
+        if not all(b.finite_length for b in self.bearings):
             raise TypeError("FiniteBearingBatch takes FiniteBearing objects only")
         dbs, offsets, chunks, at = {}, [], [], 0
         for b in self.bearings:

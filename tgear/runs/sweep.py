@@ -15,7 +15,8 @@ from threadpoolctl import threadpool_limits
 
 from tgear.version import __version__
 from tgear.elements.bearing import BearingError
-from tgear.dynamics.setup import SimulationError, run_dynamics, setup_dynamics
+from tgear.dynamics.setup import SimulationError, setup_dynamics
+from tgear.dynamics.run import run_dynamics
 from tgear.analysis.static import StaticError
 from tgear.io.results import LINE_VARIABLES
 from tgear.runs.stack import stack_runs  # noqa: F401 (part of this module's API)
@@ -135,7 +136,7 @@ def run_one_speed(setup, engine="python", *, progress=None, cancel=None, initial
     note = "python"
     if engine == "compiled":
         from tgear.dynamics.march import one_speed_reason
-        why = one_speed_reason(setup, **run_options)
+        why = one_speed_reason(setup)
         if why is None:
             return _run_compiled(setup, progress, cancel, initial, run_options)
         if strict:
@@ -150,8 +151,8 @@ def run_one_speed(setup, engine="python", *, progress=None, cancel=None, initial
 def _run_compiled(setup, progress, cancel, initial, run_options):
     """:func:`run_one_speed` on the compiled steps; a speed they stop (Newton, a
     journal on its clearance circle) is rerun by the driver, as in a batched sweep."""
-    from tgear.dynamics.batch import run_batch
-    trajs, failures = run_batch([setup], engine="compiled", progress=progress, cancel=cancel,
+    from tgear.dynamics.run import run_batch
+    trajs, failures = run_batch([setup], progress=progress, cancel=cancel,
                                 initial=None if initial is None else [initial], **run_options)
     if 0 in trajs:
         return trajs[0], "compiled"
@@ -384,7 +385,7 @@ def _sweep_serial(model, speeds, bearing_model, progress, cancel, on_result, opt
     engine = options.pop("batch_engine", "auto")
     if batch > 1:
         from tgear.dynamics.batch import batchable
-        why = batchable(model, bearing_model)
+        why = batchable(model, bearing_model, options.get("mesh_model", "nonlinear"))
         if why is None:
             return _sweep_batched(model, speeds, bearing_model, batch, progress, cancel,
                                   on_result, options, store, engine)
@@ -461,7 +462,8 @@ def _sweep_batched(model, speeds, bearing_model, batch, progress, cancel, on_res
     (:func:`tgear.dynamics.batch.run_batch`), grouped by :func:`batch_speeds`. A speed the
     batch cannot step is rerun alone with the one-speed driver (:func:`_simulate`,
     at the batch's step count), so its result or message is that of a serial sweep."""
-    from tgear.dynamics.batch import batch_key, run_batch
+    from tgear.dynamics.batch import batch_key
+    from tgear.dynamics.run import run_batch
     from tgear.config import ConfigError
     if options.pop("continuation", False):
         raise ConfigError("batch and continuation cannot be combined: the speeds of a batch "
@@ -505,8 +507,7 @@ def _sweep_batched(model, speeds, bearing_model, batch, progress, cancel, on_res
                         ds.attrs["continued_from_rpm"] = float("nan")
                         emit(part[i].speed_rpm, (part[i].speed_rpm, summary_variables(ds), "ok", ""))
 
-                    _, failures = run_batch(part, on_finished=finished, cancel=cancel,
-                                            engine=engine, **run_kw)
+                    _, failures = run_batch(part, on_finished=finished, cancel=cancel, **run_kw)
                     for i, (rerun, message) in sorted(failures.items()):
                         speed = part[i].speed_rpm
                         emit(speed, _speed_row(model, speed, bearing_model, cancel, None,
