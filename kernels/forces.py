@@ -28,7 +28,7 @@ the mesh work array of a :class:`~tgear.kernels.mesh.MeshWorkspace` for m states
 
 A non-finite input gives non-finite outputs (Taichi's fast math does not promise
 a NaN test inside the kernel): the callers test the sum of the journals' outputs
-(``outputs``: J, film, status) in Python (:class:`tgear.dynamics.setup._Forces`, the
+(``outputs``: J, film, status) in Python (:class:`tgear.dynamics.forces.SpeedForces`, the
 batch's forces); a non-finite mesh block reaches the Newton residual.
 """
 

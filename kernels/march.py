@@ -1,9 +1,9 @@
-"""Taichi kernel of the lock-step batch's time steps: every step of a chunk of
-steps, Newton iterations, contact-event sub-steps and restarts included, for B
-speeds in one launch — one speed per thread, its matrices in that core's cache.
+"""Taichi kernel of the compiled steps: every step of a chunk of steps, Newton
+iterations, contact-event sub-steps and restarts included, for B speeds in one
+launch — one speed per thread, its matrices in that core's cache.
 
-The algorithm is :class:`tgear.dynamics.batch._Lockstep` step for step (which follows the
-one-speed :class:`tgear.dynamics.integrator.CondensedNewmark`): Newmark's average
+The algorithm is the one-speed step's (:class:`tgear.dynamics.integrator.
+CondensedNewmark` over :func:`tgear.dynamics.events.substeps`): Newmark's average
 acceleration with the linear structure condensed onto the nonlinear DOFs,
 
     x = x_lin − Z f_S(x_S, v_S),   g(x_S) = x_S − x_S,lin + Y f_S = 0,
@@ -12,15 +12,15 @@ Newton on g with the tangents J = U D Uᵀ and the Woodbury solve
 N⁻¹ v = v − Y U D (I + G D)⁻¹ Uᵀ v (G = Uᵀ Y U), the first iterate from the
 step linearised at the speed's last solution. Bathe, *Finite Element
 Procedures*, §9.2.4 (Newmark) and §9.5 (Newton on the incremental equations);
-Woodbury, *Inverting modified matrices* (1950). The Python lock-step (its
-NumPy orchestration) and this kernel give the same trajectories to rounding
-(tests/test_march.py); the kernel's NumPy twin is :mod:`tgear.reference.march`.
+Woodbury, *Inverting modified matrices* (1950). The one-speed steps and this
+kernel give the same trajectories to rounding (tests/test_march.py); the
+kernel's NumPy twin is :mod:`tgear.reference.march`.
 
-Why one kernel: per step, the Python lock-step costs ~0.1 ms of NumPy calls
-plus B × 0.55 MB of step matrices streamed from memory (they exceed the cache
-for a batch of 28 reduced speeds). Here each thread keeps its speed's
+Why one kernel: stepped from Python, each step of each speed is a chain of
+small NumPy calls, and a batch's step matrices stream from memory (they exceed
+the cache for a batch of reduced speeds). Here each thread keeps its speed's
 matrices in its core's cache across the chunk, and Python is called once a
-revolution.
+revolution (docs/benchmarks.md).
 
 Arrays (float64 unless said; B speeds, K step lengths, n coordinates, s
 nonlinear DOFs, r the tangent basis, m_r the mesh's part of it, n_b journals,
@@ -69,11 +69,15 @@ the states after each launch.
 
 # no `from __future__ import annotations`: Taichi reads the annotations as objects
 
+from dataclasses import dataclass, fields
+
+import numpy as np
+
 from tgear.kernels.runtime import _import_taichi, lazy_build
 
 ti = _import_taichi()  # import only: no ti.init here
 
-__all__ = ["march", "scratch_size", "PI", "PF"]
+__all__ = ["march", "MarchArrays", "step_columns", "scratch_size", "PI", "PF"]
 
 PI = {name: i for i, name in enumerate(
     ("n0", "N", "spm", "max_iter", "n", "s", "r", "rm", "nm", "nb", "nr", "K", "nk", "P",
@@ -90,10 +94,55 @@ def scratch_size(n: int, s: int, r: int, nb: int) -> int:
     return 5 * n + 12 * s + 4 * r + 4 * r * r + 8 * nb
 
 
-def march(*args):
-    """Run the chunk (module docstring for the arguments; the last, ``has_mesh``,
-    a plain boolean: the batch has a nonlinear mesh)."""
-    _get_kernel()(*args)
+@dataclass
+class MarchArrays:
+    """The kernel's inputs, state and outputs by name, in the kernel's argument
+    order (the module docstring describes each); ``has_mesh``: the batch has a
+    nonlinear mesh. Its NumPy twin takes the same object."""
+
+    stepm: np.ndarray
+    YU: np.ndarray
+    G: np.ndarray
+    coef: np.ndarray
+    sysm: np.ndarray
+    unb: np.ndarray
+    spd: np.ndarray
+    Qm: np.ndarray
+    Wt: np.ndarray
+    ix: np.ndarray
+    sched: np.ndarray
+    state: np.ndarray
+    Lv: np.ndarray
+    Lm: np.ndarray
+    Lj: np.ndarray
+    ctrl: np.ndarray
+    scr: np.ndarray
+    wm: np.ndarray
+    io: np.ndarray
+    bp: np.ndarray
+    out: np.ndarray
+    pi: np.ndarray
+    pf: np.ndarray
+    has_mesh: bool
+
+    def args(self) -> tuple:
+        """The fields in the kernel's argument order."""
+        return tuple(getattr(self, f.name) for f in fields(self))
+
+
+def step_columns(n: int, nr: int, s: int) -> dict:
+    """The column blocks of a row of ``stepm`` (module docstring): P Q (2n), A⁻¹F
+    (1), the imbalance columns (2 n_r), Z (s), as slices; the kernel reads them at
+    these offsets."""
+    o = {"PQ": slice(0, 2 * n), "AF": slice(2 * n, 2 * n + 1),
+         "H": slice(2 * n + 1, 2 * n + 1 + 2 * nr), "Z": slice(2 * n + 1 + 2 * nr, 2 * n + 1 + 2 * nr + s)}
+    o["width"] = 2 * n + 1 + 2 * nr + s
+    return o
+
+
+def march(a: MarchArrays):
+    """Run the chunk of steps ``a.pi[0]`` … ``a.pi[0] + a.pi[1] − 1`` (module docstring)."""
+    _get_kernel()(*a.args())
 
 
 def _build():
@@ -308,8 +357,8 @@ def _build():
                wm: ti.template(), io: ti.template(), bp: ti.template(), b, k, t, om,
                max_iter, n, s, r, rm, nm, nb, P, tol, scale, c_Z, restart,
                has_mesh: ti.template()):
-        """Newton of speed b's step (length key k) to time t (:meth:`_Lockstep._newton`
-        and :meth:`_Lockstep._iterate`): leaves x_S at o_x, f_S at o_fs. With
+        """Newton of speed b's step (length key k) to time t (the one-speed
+        step's :meth:`CondensedNewmark._newton`): leaves x_S at o_x, f_S at o_fs. With
         ``restart`` = 1, only the forces at the x_S, v_S already at o_x, o_v."""
         B = io.shape[0]
         K = coef.shape[1]
@@ -456,7 +505,7 @@ def _build():
                             acc += G[b, k, i, l] * scr[b, o_D + r * l + j]
                         scr[b, o_LU + r * i + j] = acc
                 if lu_factor(scr, b, o_LU, o_pv, r) == 0:
-                    # as the Python lock-step, whose NaN inverse makes the next
+                    # as a NaN inverse would: it makes the next
                     # iterate non-finite: one evaluation more, broken with journals
                     ctrl[b, 2] += ti.i32(1)
                     if nb > 0:
@@ -527,7 +576,7 @@ def _build():
     @ti.func
     def woodbury(YU: ti.template(), scr: ti.template(), b, k, src, dst, s, r, o_D, o_LU, o_pv,
                  o_w1, o_w2, Qm: ti.template(), rm, nm):
-        """dst = v − Y U D (I + G D)⁻¹ Uᵀ v for v at src (:meth:`_Lockstep._solve`),
+        """dst = v − Y U D (I + G D)⁻¹ Uᵀ v for v at src ,
         with the LU factors of I + G D at o_LU, o_pv (:func:`lu_factor`)."""
         basis(Qm, scr, b, src, o_w1, s, rm, nm, True)
         lu_solve(scr, b, o_LU, o_pv, o_w1, r)
@@ -552,7 +601,7 @@ def _build():
     @ti.func
     def journals_bad(io: ti.template(), b, io_J, nb):
         """State b's journals: one on the clearance circle, or a non-finite output
-        (J, film force, status), as the Python lock-step's forces test them."""
+        (J, film force, status), as the one-speed steps' forces test them."""
         bad = 0
         for c in range(11 * nb):
             bad |= nonfinite(io[b, io_J + c])

@@ -283,7 +283,7 @@ def test_finite_bearings_are_not_batched():
 
 
 def test_numpy_twin_backend_in_a_batch(spur):
-    """backend="numpy" (the kernels' NumPy twins) runs in a batch too and agrees
+    """The kernels' NumPy twins (engine "numpy") run in a batch too and agree
     with the Taichi batch (the twins agree with the kernels to ~1e-13)."""
     kw = dict(steps_per_mesh=16)
     run = dict(max_transient_revolutions=0.5, record_revolutions=0.5)
@@ -325,12 +325,34 @@ def test_demo_batch_default_and_continuation(monkeypatch):
     assert _sweep_options(p.parse_args(["sweep", "--batch", "4"]), cfg)[1]["batch"] == 4
 
 
-def test_batch_engine_is_validated(spur):
-    """An unknown batch_engine is refused up front, naming the value and what is
-    allowed (not silently taken as the default)."""
+def test_engine_options_and_their_deprecated_aliases(spur):
+    """One engine option: bad values and combinations are refused up front, naming
+    the value and what is allowed; the old backend and batch_engine strings still
+    work with a DeprecationWarning (both "numpy" and "python" mean engine
+    "numpy"), and a numpy batch equals the batch of the engine spelled out."""
     from tgear.config import ConfigError
+    from tgear.runs.options import RunOptions
     with pytest.raises(ConfigError, match=r"batch_engine = 'numba': allowed 'auto'"):
         sweep(spur, [3000.0], batch=2, batch_engine="numba")
+    with pytest.raises(ConfigError, match=r"engine = 'python' with batch = 2"):
+        sweep(spur, [3000.0], batch=2, engine="python")
+    with pytest.raises(ConfigError, match=r"run options \['stepz_per_mesh'\]: unknown"):
+        sweep(spur, [3000.0], stepz_per_mesh=16)
+    with pytest.raises(ConfigError, match=r"steps_per_mesh = 4: allowed an integer >= 8"):
+        RunOptions(steps_per_mesh=4)
+    with pytest.raises(ConfigError, match="batch and continuation cannot be combined"):
+        RunOptions(batch=2, continuation=True)
+    for old, value in (("backend", "numpy"), ("batch_engine", "python")):
+        with pytest.warns(DeprecationWarning, match=f"{old} = '{value}' is deprecated"):
+            assert RunOptions.of(**{old: value}).engine == "numpy"
+    with pytest.warns(DeprecationWarning, match="leave it out"):
+        assert RunOptions.of(batch_engine="auto").engine is None
+    kw = dict(steps_per_mesh=16, max_transient_revolutions=0.5, record_revolutions=1,
+              critical_speeds=False, batch=2)
+    with pytest.warns(DeprecationWarning):
+        old = sweep(spur, [3000.0, 4000.0], batch_engine="python", **kw)
+    new = sweep(spur, [3000.0, 4000.0], engine="numpy", **kw)
+    np.testing.assert_array_equal(old.dynamic_coefficient, new.dynamic_coefficient)
 
 
 def test_simulate_with_the_compiled_engine_equals_the_python_driver(spur):

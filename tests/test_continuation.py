@@ -10,6 +10,7 @@ import pytest
 
 import tgear
 from tgear.dynamics.setup import continued_state, setup_dynamics
+from tgear.runs.options import RunOptions
 from tgear.runs.sweep import _simulate
 
 OPTS = dict(steps_per_mesh=16, max_transient_revolutions=3, record_revolutions=1)
@@ -31,9 +32,10 @@ def test_continued_state_keeps_the_elastic_part_and_scales_velocities(model):
 
 
 def test_continuation_reaches_the_same_steady_state(model):
-    _, state = _simulate(model, 3000.0, "nonlinear", **OPTS)
-    fresh, _ = _simulate(model, 3250.0, "nonlinear", **OPTS)
-    cont, _ = _simulate(model, 3250.0, "nonlinear", previous=state, **OPTS)
+    opts = RunOptions(**OPTS)
+    _, state = _simulate(model, 3000.0, "nonlinear", opts)
+    fresh, _ = _simulate(model, 3250.0, "nonlinear", opts)
+    cont, _ = _simulate(model, 3250.0, "nonlinear", opts, previous=state)
     assert cont.attrs["continued_from_rpm"] == 3000.0
     assert np.isnan(fresh.attrs["continued_from_rpm"])
     tol = model.config.solver.steady_tolerance

@@ -34,11 +34,11 @@ def model():
 
 @pytest.fixture(scope="module")
 def taichi_run(model):
-    return tgear.simulate(model, 3000, "nonlinear", backend="taichi", **OPTS)
+    return tgear.simulate(model, 3000, "nonlinear", engine="python", **OPTS)
 
 
 def test_repeated_runs_are_bit_identical(model, taichi_run):
-    again = tgear.simulate(model, 3000, "nonlinear", backend="taichi", **OPTS)
+    again = tgear.simulate(model, 3000, "nonlinear", engine="python", **OPTS)
     for v in VARS:
         np.testing.assert_array_equal(again[v].values, taichi_run[v].values, err_msg=v)
 
@@ -55,7 +55,7 @@ TWIN_TOL = {"bearing_reaction": 1e-11, "bearing_spectrum": 1e-11}
 
 
 def test_taichi_and_numpy_twin_kernels_agree_to_1e12(model, taichi_run):
-    twin = tgear.simulate(model, 3000, "nonlinear", backend="numpy", **OPTS)
+    twin = tgear.simulate(model, 3000, "nonlinear", engine="numpy", **OPTS)
     for v in VARS:
         a, b = taichi_run[v].values, twin[v].values
         scale = np.max(np.abs(a))

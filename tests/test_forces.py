@@ -7,7 +7,7 @@ import pytest
 
 from tgear.elements.bearing import BearingBatch, BearingError
 from tgear.config import load_config
-from tgear.dynamics.forces import SpeedForces as _Forces, forces_workspace
+from tgear.dynamics.forces import SpeedForces, forces_workspace
 from tgear.dynamics.setup import setup_dynamics
 from tgear.kernels.forces import ForcesWorkspace as KernelWorkspace
 from tgear.model.assembly import build_model
@@ -113,7 +113,7 @@ def test_journal_on_the_clearance_circle_is_a_bearing_error(case, backend):
     import dataclasses
     model, s = case
     sd = dataclasses.replace(s, backend=backend)
-    forces = _Forces(sd)
+    forces = SpeedForces(sd)
     xs = s.U0[s.nl_dofs].copy()
     j = len(s.mesh_pos) + 2           # the second journal's u_x
     name = model.bearings[1].name

@@ -101,7 +101,7 @@ def test_runout_on_every_engine():
     model = build_model(cfg)
     kw = dict(record_revolutions=1.0, max_transient_revolutions=1.0)
     ds = {e: simulate(model, 4000.0, engine=e, **kw) for e in ("python", "compiled")}
-    twin = simulate(model, 4000.0, engine="python", backend="numpy", **kw)
+    twin = simulate(model, 4000.0, engine="numpy", **kw)
     assert ds["compiled"].attrs["engine"] == "compiled"
     ref = ds["python"]["mesh_force"].values
     for other in (ds["compiled"], twin):

@@ -405,10 +405,11 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--force", action="store_true")
     sp.add_argument("--quiet", action="store_true")
     sp.add_argument("--format", default="png", help="figure formats, e.g. png,svg")
-    sp.add_argument("--engine", choices=("python", "compiled"), default=None,
-                    help="python: the one-speed driver; compiled: the compiled steps, about "
-                         "half the time per step after a first launch of ~8 s (for long "
-                         "runs); default: the config's solver.engine (python)")
+    sp.add_argument("--engine", choices=("python", "compiled", "numpy"), default=None,
+                    help="python: the one-speed steps; compiled: the compiled steps, faster "
+                         "per step after their kernel's first launch in the process (long "
+                         "runs); numpy: the one-speed steps on the kernels' NumPy twins; "
+                         "default: the config's solver.engine (python)")
     sp.set_defaults(func=cmd_run)
     sp = sub.add_parser("plot", help="re-plot saved results (.nc)")
     sp.add_argument("results")

@@ -252,13 +252,14 @@ SCHEMA: dict[str, tuple[Key, ...]] = {
               "forcing period (the mesh period; Z1 or Z2 mesh periods with a pinion or gear "
               "imbalance or pitch errors, the hunting period with both; docs/dynamics.md); "
               "'auto': periodic where that period is the mesh period, else transient"),
-        K("engine", kind=str, default="python", choices=("python", "compiled"),
+        K("engine", kind=str, default="python", choices=("python", "compiled", "numpy"),
           doc="time stepping of a speed run on its own (simulate, tgear run, a sweep without "
-              "--batch): 'python' the one-speed driver; 'compiled' the compiled steps "
-              "(tgear.dynamics.march), about half the time a step after their kernel's first launch "
-              "(~8 s per process), the same results to rounding; where they do not apply "
-              "(docs/dynamics.md) the driver runs, and the results' engine attribute says "
-              "why. Batched sweeps use the compiled steps where they apply"),
+              "--batch): 'python' the one-speed steps; 'compiled' the compiled steps "
+              "(tgear.dynamics.march), faster per step after their kernel's first launch in a "
+              "process (docs/benchmarks.md), the same results to rounding; 'numpy' the "
+              "one-speed steps on the NumPy twins of the kernels (the reference). Where the "
+              "compiled steps do not apply (docs/dynamics.md) the one-speed steps run, and the "
+              "results' engine attribute says why. Batched sweeps use the compiled steps"),
         K("max_transient_revolutions", default=20.0, lo=0.0, doc="transient cap"),
         K("steady_tolerance", default=0.005, lo=0.0, lo_open=True,
           doc="relative change of R and RMS between windows that means steady"),

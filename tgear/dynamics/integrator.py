@@ -40,7 +40,7 @@ __all__ = ["CondensedNewmark", "NewtonFailure", "StepInfo"]
 
 # f_S(x_S, v_S, t) -> (force (s,), J_x (s, s), J_v (s, s) or None), or
 # (force, tangent) with tangent() -> (J_x, J_v): the tangents built only when
-# Newton factorises (the solver's forces, tgear.dynamics.setup._Forces)
+# Newton factorises (the solver's forces, tgear.dynamics.forces.SpeedForces)
 NonlinearForce = Callable[[np.ndarray, np.ndarray, float], tuple]
 
 

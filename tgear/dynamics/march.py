@@ -54,7 +54,7 @@ class CompiledSteps:
               2: "Newton did not converge in the batch"}
 
     def __init__(self, setups, max_steps: int, initial=None):
-        from tgear.kernels.march import PF, PI, scratch_size
+        from tgear.kernels.march import PF, PI, MarchArrays, scratch_size, step_columns
         ls = BatchState(setups, initial=initial)
         self.setups = setups
         s0 = setups[0]
@@ -68,17 +68,17 @@ class CompiledSteps:
         self.sched, keys = mesh_period_schedule(s0)
         K = len(keys)
         nr = len(s0.unbalance.rows) if s0.imbalance else 0
-        W1 = 2 * n + 1 + 2 * nr + s
-        self.stepm = np.zeros((B, K, n, W1))
+        cols = step_columns(n, nr, s)
+        self.stepm = np.zeros((B, K, n, cols["width"]))
         self.YU = np.zeros((B, K, max(s, 1), max(r, 1)))
         self.G = np.zeros((B, K, max(r, 1), max(r, 1)))
         self.coef = np.zeros((B, K, 4))
         for k, key in enumerate(keys):
             st = ls.stacked(key)      # packed here: the kernel's copy is the one used
-            self.stepm[:, k, :, :2 * n] = st.PQ
-            self.stepm[:, k, :, 2 * n] = st.AF
-            self.stepm[:, k, :, 2 * n + 1:2 * n + 1 + 2 * nr] = st.H
-            self.stepm[:, k, :, 2 * n + 1 + 2 * nr:] = st.Z
+            self.stepm[:, k, :, cols["PQ"]] = st.PQ
+            self.stepm[:, k, :, cols["AF"]] = st.AF[..., None]
+            self.stepm[:, k, :, cols["H"]] = st.H
+            self.stepm[:, k, :, cols["Z"]] = st.Z
             if s:
                 self.YU[:, k, :s, :r], self.G[:, k, :r, :r] = st.YU, st.G
             self.coef[:, k] = np.stack([st.dt, st.c0, st.c1, np.full(B, key)], axis=1)
@@ -134,6 +134,12 @@ class CompiledSteps:
         self.pf = np.array([ls.beta, ls.gamma, ls.tol, ls.scale, rb1, rb2])
         assert len(self.pf) == len(PF)
         self.has_mesh = fo.mesh is not None
+        self.arrays = MarchArrays(
+            stepm=self.stepm, YU=self.YU, G=self.G, coef=self.coef, sysm=self.sysm,
+            unb=self.unb, spd=self.spd, Qm=self.Qm, Wt=self.Wt, ix=self.ix, sched=self.sched,
+            state=self.uva, Lv=self.Lv, Lm=self.Lm, Lj=self.Lj, ctrl=self.ctrl, scr=self.scr,
+            wm=self.wm, io=self.io, bp=self.bp, out=self.out, pi=self.pi, pf=self.pf,
+            has_mesh=self.has_mesh)
         self.ls = ls
         self.alive, self.failed, self.iterations = ls.alive, ls.failed, ls.iterations
         self.errors = {}
@@ -161,9 +167,7 @@ class CompiledSteps:
             from tgear.kernels.march import march
         else:
             from tgear.reference.march import march
-        march(self.stepm, self.YU, self.G, self.coef, self.sysm, self.unb, self.spd, self.Qm,
-              self.Wt, self.ix, self.sched, self.uva, self.Lv, self.Lm, self.Lj, self.ctrl,
-              self.scr, self.wm, self.io, self.bp, self.out, self.pi, self.pf, self.has_mesh)
+        march(self.arrays)
 
     def advance(self, idx, n0: int, N: int) -> np.ndarray:
         """Steps n0 … n0 + N − 1 of the speeds ``idx``: their output rows (m, N,

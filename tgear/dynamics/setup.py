@@ -22,7 +22,7 @@ on the condensed nonlinear DOFs (:class:`tgear.dynamics.integrator.CondensedNewm
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -44,9 +44,10 @@ class SimulationError(RuntimeError):
         self.speed_rpm, self.time = speed_rpm, time
 
 
-@dataclass
+@dataclass(kw_only=True)
 class DynamicSetup:
-    """Everything a time integration at one speed needs (built by :func:`setup_dynamics`)."""
+    """Everything a time integration at one speed needs (built by :func:`setup_dynamics`,
+    by keyword)."""
 
     model: object
     speed_rpm: float
@@ -68,11 +69,12 @@ class DynamicSetup:
     backend: str
     unbalance: object = None
     event_phases: np.ndarray = None   # mesh-period fractions of resolved contact events
-    Minv: np.ndarray = None           # M⁻¹ once needed (inverse_mass)
-    _events: dict = None              # step in period -> [(u, u_before, u_after)], see step_events
     reduction: object = None          # tgear.analysis.reduction.Reduction, or None: the full model
     U0: np.ndarray = None             # the static state in the integration coordinates
-    _te: tuple = None                 # (pinion θ_z, gear θ_z coordinates, R_b1, R_b2)
+    # derived once on first use, not inputs
+    Minv: np.ndarray = field(default=None, init=False, repr=False)   # M⁻¹ (inverse_mass)
+    _events: dict = field(default=None, init=False, repr=False)      # step_events' table
+    _te: tuple = field(default=None, init=False, repr=False)         # te_terms
 
     # The integration runs in the coordinates of M, C, K: the physical DOFs, or the
     # Craig–Bampton coordinates of ``reduction`` whose first ones are the retained
@@ -255,9 +257,12 @@ def setup_dynamics(model, speed_rpm, *, bearing_model="nonlinear", mesh_model="n
         U0i = red.coordinates(U0)
     else:
         C = lin.C_modal + C
-    return DynamicSetup(model, float(speed_rpm), omega1, bearing_model, mesh_model, static, lin,
-                        M, C, K, F, nl, mesh_pos, bearing_pos, dt, n_steps, imbalance, backend,
-                        unbalance, phases, reduction=red, U0=U0i)
+    return DynamicSetup(model=model, speed_rpm=float(speed_rpm), omega1=omega1,
+                        bearing_model=bearing_model, mesh_model=mesh_model, static=static,
+                        linear=lin, M=M, C=C, K=K, F_const=F, nl_dofs=nl, mesh_pos=mesh_pos,
+                        bearing_pos=bearing_pos, dt=dt, steps_per_mesh=n_steps,
+                        imbalance=imbalance, backend=backend, unbalance=unbalance,
+                        event_phases=phases, reduction=red, U0=U0i)
 
 
 @dataclass(frozen=True)

@@ -1,11 +1,11 @@
-"""NumPy twin of :mod:`tgear.kernels.march`: a chunk of lock-step batch steps.
+"""NumPy twin of :mod:`tgear.kernels.march`: a chunk of the compiled steps.
 
 The same arguments and arrays as the kernel (its module docstring), except
 ``wm``: here the forces workspace itself (:class:`tgear.reference.forces.
 ForcesWorkspace`, whose ``io``, ``bp`` are the ``io``, ``bp`` given), since the
 twin evaluates the forces with the forces twin. The speeds run one after the
-other, each step with NumPy products: the algorithm of
-:class:`tgear.dynamics.batch._Lockstep` written for one speed.
+other, each step with NumPy products: the kernel's algorithm written for one
+speed at a time.
 """
 
 from __future__ import annotations
@@ -16,8 +16,11 @@ from scipy.linalg import lu_factor, lu_solve
 __all__ = ["march"]
 
 
-def march(stepm, YU, G, coef, sysm, unb, spd, Qm, Wt, ix, sched, state, Lv, Lm, Lj, ctrl,
-          scr, wm, io, bp, out, pi, pf, has_mesh):
+def march(a):
+    """The twin of :func:`tgear.kernels.march.march`: the same
+    :class:`~tgear.kernels.march.MarchArrays`, the same chunk of steps."""
+    (stepm, YU, G, coef, sysm, unb, spd, Qm, Wt, ix, sched, state, Lv, Lm, Lj, ctrl,
+     scr, wm, io, bp, out, pi, pf, has_mesh) = a.args()
     n0, N, spm, max_iter, n, s, r, rm, nm, nb, nr, K, nk, P, E, n_out, nj = (int(v) for v in pi)
     beta, gamma, tol, scale, rb1, rb2 = (float(v) for v in pf)
     nl = ix[:s]
@@ -180,7 +183,7 @@ class _Speed:
                 N_ = np.eye(r) + self.G[k, :r, :r] @ D
                 Mi = lu_factor(N_, check_finite=False)
                 if not np.all(np.diag(Mi[0])):
-                    # singular: as the Python lock-step, whose NaN inverse makes the
+                    # singular: as a NaN inverse would, it makes the
                     # next iterate non-finite (one evaluation more; broken with journals)
                     ctrl[2] += 1
                     broken = broken or nb > 0

@@ -8,6 +8,7 @@ and its message; the sweep goes on.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -21,12 +22,14 @@ from tgear.analysis.static import StaticError
 from tgear.io.results import LINE_VARIABLES
 from tgear.runs.stack import stack_runs  # noqa: F401 (part of this module's API)
 from tgear.analysis.signals import dynamic_coefficient, modulation_lines, rms
+from tgear.config import ConfigError
+from tgear.runs.options import ENGINES, RunOptions  # noqa: F401 (ENGINES: part of this API)
 
 if TYPE_CHECKING:   # xarray is imported where it is used: a run starts without it (0.3 s)
     import xarray as xr
 
 __all__ = ["simulate", "sweep", "run_to_dataset", "summary_variables", "run_one_speed",
-           "ENGINES"]
+           "ENGINES", "RunOptions"]
 
 N_HARMONICS = 5
 N_SIDEBANDS = 2
@@ -38,11 +41,8 @@ SUMMARY_VARS = ("dynamic_coefficient", "bearing_reaction_rms", "bearing_reaction
                     name for names in LINE_VARIABLES.values() for name in names)
 
 
-def simulate(model, speed_rpm, bearing_model="nonlinear", *, mesh_model="nonlinear",
-             steps_per_mesh=None, record_revolutions=None, max_transient_revolutions=None,
-             steady_tolerance=None, imbalance=True, backend="taichi", static=None,
-             resolve_contact_events=True, progress=None, cancel=None,
-             engine=None) -> xr.Dataset:
+def simulate(model, speed_rpm, bearing_model="nonlinear", *, options=None, progress=None,
+             cancel=None, **kwargs) -> xr.Dataset:
     """Dynamic response of ``model`` at one pinion speed (rpm) as a Dataset.
 
     Variables: ``mesh_force``, ``transmission_error``, ``bearing_reaction`` (on
@@ -52,62 +52,51 @@ def simulate(model, speed_rpm, bearing_model="nonlinear", *, mesh_model="nonline
     periods; spectra over the recorded whole revolutions (``order`` = f / f_r),
     harmonic and sideband amplitudes, modulation indices.
 
-    ``resolve_contact_events`` (default on) splits the time steps at the instants
-    a whole contact line enters or leaves the zone (see
-    :func:`tgear.dynamics.setup.setup_dynamics`).
+    The run's options are a :class:`tgear.runs.options.RunOptions` (``options``)
+    and/or its fields as keywords: ``mesh_model``, ``steps_per_mesh``,
+    ``record_revolutions``, ``max_transient_revolutions``, ``steady_tolerance``,
+    ``steady_state``, ``imbalance``, ``engine``, ``static``,
+    ``resolve_contact_events``. ``progress(revolutions)`` is called at the end of
+    each transient window; ``cancel`` (a ``threading.Event``) stops the run.
 
-    ``engine`` (default: the config's ``solver.engine``): "python", the one-speed driver
-    (:func:`tgear.dynamics.setup.run_dynamics`, NumPy around the Taichi force kernel);
-    "compiled", the compiled steps of the lock-step batch for this one speed
-    (:mod:`tgear.dynamics.march`: every step of a revolution in one kernel launch), the
-    same scheme to rounding (tests/test_batch.py). The compiled steps take about
-    half the time per step (``tgear bench --only step``) but their kernel's first
-    launch in a process costs seconds (warm Taichi cache, docs/benchmarks.md): they
-    pay off for long runs and for repeated runs in one process (a notebook). They do
-    not apply to nonlinear finite-length bearings, the shooting steady state
-    (``solver.steady_state`` "periodic", or "auto" with a mesh-periodic
-    response) or a mesh grid too fine for their slice-product table: asked for
-    here, a ``ConfigError`` says which; from the config, the one-speed driver
-    runs instead. A step they cannot take reruns the speed with
-    the one-speed driver (its progress calls start again), as a batched sweep
-    does; the Dataset's ``engine`` attribute says which engine gave it.
+    ``engine`` (default: the config's ``solver.engine``): "python", the one-speed
+    steps; "compiled", the compiled steps for this one speed (every step of a
+    revolution in one kernel launch: :mod:`tgear.dynamics.march`), the same
+    scheme to rounding (tests/test_batch.py), faster per step after their
+    kernel's first launch in a process (docs/benchmarks.md); "numpy", the
+    one-speed steps on the NumPy twins of the kernels. The compiled steps do not
+    apply to nonlinear finite-length bearings or a mesh grid too fine for their
+    slice-product table: asked for here, a ``ConfigError`` says which; from the
+    config, the one-speed steps run instead. A step they cannot take reruns the
+    speed with the one-speed steps (its progress calls start again), as a
+    batched sweep does; the Dataset's ``engine`` attribute says which engine
+    gave it.
 
     BLAS runs on one thread inside (threadpoolctl), whatever the process set up:
     the dense products are small, and a multithreaded BLAS rounds differently,
     which would make results depend on the import order (numpy before tgear).
     """
-    return _simulate(model, speed_rpm, bearing_model, mesh_model=mesh_model,
-                     steps_per_mesh=steps_per_mesh, record_revolutions=record_revolutions,
-                     max_transient_revolutions=max_transient_revolutions,
-                     steady_tolerance=steady_tolerance, imbalance=imbalance, backend=backend,
-                     static=static, resolve_contact_events=resolve_contact_events,
-                     progress=progress, cancel=cancel, engine=engine)[0]
+    opts = RunOptions.of(options, **kwargs)
+    if opts.batch or opts.continuation:
+        raise ConfigError(f"batch = {opts.batch!r}, continuation = {opts.continuation!r}: "
+                          "options of a sweep (tgear.sweep), not of one speed")
+    return _simulate(model, speed_rpm, bearing_model, opts, progress=progress, cancel=cancel)[0]
 
 
-#: engines of a one-speed run (:func:`simulate`)
-ENGINES = ("python", "compiled")
-
-
-def _simulate(model, speed_rpm, bearing_model, *, mesh_model="nonlinear", steps_per_mesh=None,
-              record_revolutions=None, max_transient_revolutions=None, steady_tolerance=None,
-              imbalance=True, backend="taichi", static=None, resolve_contact_events=True,
-              progress=None, cancel=None, previous=None, engine=None):
-    """(Dataset, final state for continuation) of one speed; ``previous``: the final
-    state of a neighbouring speed to start from (:func:`tgear.dynamics.setup.continued_state`)."""
+def _simulate(model, speed_rpm, bearing_model, opts, *, progress=None, cancel=None,
+              previous=None):
+    """(Dataset, final state for continuation) of one speed with the RunOptions
+    ``opts``; ``previous``: the final state of a neighbouring speed to start from
+    (:func:`tgear.dynamics.setup.continued_state`)."""
     from tgear.dynamics.setup import continued_state
     _check_speed(speed_rpm)
-    strict = engine is not None         # asked for in the call, not the config's preference
-    engine = engine or model.config.solver.engine
-    _check_engine(engine)
+    strict = opts.engine is not None     # asked for in the call, not the config's preference
+    engine = opts.engine or model.config.solver.engine
     with threadpool_limits(limits=1, user_api="blas"):
         setup = setup_dynamics(model, speed_rpm, bearing_model=bearing_model,
-                               mesh_model=mesh_model, steps_per_mesh=steps_per_mesh,
-                               imbalance=imbalance, backend=backend, static=static,
-                               resolve_contact_events=resolve_contact_events)
+                               **opts.setup_kwargs())
         initial = continued_state(setup, previous) if previous is not None else None
-        traj, used = run_one_speed(setup, engine, record_revolutions=record_revolutions,
-                                   max_transient_revolutions=max_transient_revolutions,
-                                   steady_tolerance=steady_tolerance, progress=progress,
+        traj, used = run_one_speed(setup, engine, opts.schedule_kwargs(), progress=progress,
                                    cancel=cancel, initial=initial, strict=strict)
         ds = run_to_dataset(setup, traj)
         ds.attrs["engine"] = used
@@ -116,55 +105,46 @@ def _simulate(model, speed_rpm, bearing_model, *, mesh_model="nonlinear", steps_
         return ds, (U, V, setup.static.displacement, float(speed_rpm))
 
 
-def _check_engine(engine):
-    if engine not in ENGINES:
-        from tgear.config import ConfigError
-        raise ConfigError(f"engine = {engine!r}: allowed 'python' (the one-speed driver) or "
-                          "'compiled' (the compiled steps, tgear.dynamics.march)")
-
-
-def run_one_speed(setup, engine="python", *, progress=None, cancel=None, initial=None,
-                  strict=True, **run_options):
-    """(trajectory, the engine that gave it) of one speed: the one-speed driver
-    (:func:`tgear.dynamics.setup.run_dynamics`) or the compiled steps
-    (:func:`tgear.dynamics.batch.run_batch` of this speed alone, ``engine="compiled"``);
-    see :func:`simulate`. Where the compiled steps do not apply, ``strict`` raises
-    a ``ConfigError``; otherwise the driver runs and the engine returned says why.
-    ``run_options``: ``record_revolutions``, ``max_transient_revolutions``,
-    ``steady_tolerance``."""
-    _check_engine(engine)
-    note = "python"
+def run_one_speed(setup, engine, schedule, *, progress=None, cancel=None, initial=None,
+                  strict=True):
+    """(trajectory, the engine that gave it) of one speed: the one-speed steps
+    (:func:`tgear.dynamics.run.run_dynamics`; on the NumPy twins for "numpy") or
+    the compiled steps (:func:`tgear.dynamics.run.run_batch` of this speed alone,
+    ``engine="compiled"``); see :func:`simulate`. Where the compiled steps do not
+    apply, ``strict`` raises a ``ConfigError``; otherwise the one-speed steps
+    run and the engine returned says why. ``schedule``: the keywords of
+    :meth:`RunOptions.schedule_kwargs`."""
+    note = engine
     if engine == "compiled":
         from tgear.dynamics.march import one_speed_reason
         why = one_speed_reason(setup)
         if why is None:
-            return _run_compiled(setup, progress, cancel, initial, run_options)
+            return _run_compiled(setup, progress, cancel, initial, schedule)
         if strict:
-            from tgear.config import ConfigError
             raise ConfigError(f"engine = 'compiled' at {setup.speed_rpm:.1f} rpm: the compiled "
                               f"steps do not apply ({why}); use engine = 'python'")
         note = f"python (the compiled steps do not apply: {why})"
     return run_dynamics(setup, progress=progress, cancel=cancel, initial=initial,
-                        **run_options), note
+                        **schedule), note
 
 
-def _run_compiled(setup, progress, cancel, initial, run_options):
+def _run_compiled(setup, progress, cancel, initial, schedule):
     """:func:`run_one_speed` on the compiled steps; a speed they stop (Newton, a
-    journal on its clearance circle) is rerun by the driver, as in a batched sweep."""
+    journal on its clearance circle) is rerun by the one-speed steps, as in a
+    batched sweep."""
     from tgear.dynamics.run import run_batch
     trajs, failures = run_batch([setup], progress=progress, cancel=cancel,
-                                initial=None if initial is None else [initial], **run_options)
+                                initial=None if initial is None else [initial], **schedule)
     if 0 in trajs:
         return trajs[0], "compiled"
     rerun, message = failures[0]
-    if not rerun:                  # a diverging response: the driver would say the same
+    if not rerun:                  # a diverging response: the one-speed steps would say the same
         raise SimulationError(message)
     return run_dynamics(setup, progress=progress, cancel=cancel, initial=initial,
-                        **run_options), f"python (the compiled steps stopped {message})"
+                        **schedule), f"python (the compiled steps stopped {message})"
 
 
 def _check_speed(speed_rpm):
-    from tgear.config import ConfigError
     if not (np.isfinite(speed_rpm) and speed_rpm > 0):
         raise ConfigError(f"speed_rpm = {speed_rpm!r}: must be a finite number > 0")
 
@@ -297,47 +277,41 @@ def summary_variables(run: xr.Dataset) -> xr.Dataset:
     return run[keep].drop_vars(["time"], errors="ignore")
 
 
-def sweep(model, speeds_rpm, bearing_model="nonlinear", *, progress=None, cancel=None,
-          on_result=None, executor=None, critical_speeds=True, store=None,
-          continuation=False, **options) -> xr.Dataset:
+def sweep(model, speeds_rpm, bearing_model="nonlinear", *, options=None, progress=None,
+          cancel=None, on_result=None, executor=None, critical_speeds=True, store=None,
+          **kwargs) -> xr.Dataset:
     """R, RMS and spectra over pinion speeds (dim ``speed_rpm``).
 
-    ``options`` go to :func:`simulate`. A speed that fails is kept with
-    ``status = "failed"`` and its ``message``. ``progress(done, total, speed)``
-    is called after each speed; ``cancel`` (a ``threading.Event``) stops after
-    the current speed, keeping what was computed; ``on_result(speed, ds)``
-    receives each finished speed (serial sweeps). ``store`` (a
-    :class:`tgear.runs.store.SweepStore`) writes every finished speed to disk as it
-    finishes — in worker processes too — skips the speeds it already holds
-    (resume), and the result is assembled from it. ``critical_speeds``: add
-    the tooth critical speeds in the range (one modal analysis, ~3 s) as the
-    attribute ``critical_speeds_rpm`` (skipped after a cancel).
+    The run options are those of :func:`simulate` (a :class:`RunOptions` and/or
+    its fields as keywords), and two of a sweep: ``batch`` and ``continuation``.
+    A speed that fails is kept with ``status = "failed"`` and its ``message``.
+    ``progress(done, total, speed)`` is called after each speed; ``cancel`` (a
+    ``threading.Event``) stops after the current speed, keeping what was
+    computed; ``on_result(speed, ds)`` receives each finished speed (serial
+    sweeps). ``store`` (a :class:`tgear.runs.store.SweepStore`) writes every
+    finished speed to disk as it finishes — in worker processes too — skips the
+    speeds it already holds (resume), and the result is assembled from it.
+    ``critical_speeds``: add the tooth critical speeds in the range (one modal
+    analysis) as the attribute ``critical_speeds_rpm`` (skipped after a cancel).
     ``continuation``: start each speed from the final state of the previous one in
     its chunk instead of the static state at rest (fewer transient revolutions;
     the results then depend, within the steady-state tolerance, on the order and
     chunking of the speeds, so it is off by default).
-    ``batch=B`` (an option): integrate B speeds at a time in lock step
-    (:mod:`tgear.dynamics.batch`; one kernel launch and one stacked product per step for
-    the batch); a batch's speeds share one step count per mesh period, so where
-    ``solver.max_time_step_us`` gives low speeds their own counts, consecutive
-    speeds within ``BATCH_STEP_SPREAD`` take the largest (a finer step; the
-    count used is the variable ``time_steps_per_mesh``). With equal counts the
-    results equal the one-by-one ones to rounding (tests/test_batch.py). The
-    steps between two decisions of the steady-state criterion run compiled, every
-    speed of the batch in one launch (:class:`tgear.dynamics.march.CompiledSteps`; not
-    while shooting a periodic state); ``batch_engine="python"`` takes them one
-    at a time with NumPy instead (the same results to rounding,
-    tests/test_march.py). Works inside worker processes too; models with
-    finite-length bearings run one speed at a time (a warning says so).
+    ``batch=B``: integrate B speeds at a time in lock step on the compiled steps
+    (:mod:`tgear.dynamics.march`: every step of a revolution of the B speeds in
+    one kernel launch; ``engine="numpy"``: their NumPy twin); a batch's speeds
+    share one step count per mesh period, so where ``solver.max_time_step_us``
+    gives low speeds their own counts, consecutive speeds within
+    ``BATCH_STEP_SPREAD`` take the largest (a finer step; the count used is the
+    variable ``time_steps_per_mesh``). With equal counts the results equal the
+    one-by-one ones to rounding (tests/test_batch.py). Works inside worker
+    processes too; models the compiled steps do not apply to (finite-length
+    bearings) run one speed at a time (a warning says so).
     """
+    opts = RunOptions.of(options, **kwargs)
     speeds = np.atleast_1d(np.asarray(speeds_rpm, dtype=float))
     for s in speeds:
         _check_speed(s)
-    engine = options.get("batch_engine", "auto")
-    if engine not in ("auto", "python"):
-        from tgear.config import ConfigError
-        raise ConfigError(f"batch_engine = {engine!r}: allowed 'auto' (the compiled steps "
-                          "where they apply) or 'python' (the NumPy lock-step)")
     done = store.done() if store is not None else {}
     todo = np.array([s for s in speeds if float(s) not in done])
     if progress is not None and len(done):
@@ -348,17 +322,15 @@ def sweep(model, speeds_rpm, bearing_model="nonlinear", *, progress=None, cancel
         if progress is not None:
             progress(offset + i, len(speeds), speed)
     folder = str(store.folder) if store is not None else None
-    if continuation:
-        options = dict(options, continuation=True)
     if executor is not None and len(todo):
-        rows = _sweep_parallel(model, todo, bearing_model, executor, prog, options, folder)
+        rows = _sweep_parallel(model, todo, bearing_model, executor, prog, opts, folder)
     else:
-        rows = _sweep_serial(model, todo, bearing_model, prog, cancel, on_result, options, folder)
+        rows = _sweep_serial(model, todo, bearing_model, prog, cancel, on_result, opts, folder)
     if store is not None:
         finished = store.done()
         kept = [float(s) for s in speeds if float(s) in finished]
         rows = [(s, *store.get(s)) for s in kept]
-    out = stack_runs(model, *_columns(rows), bearing_model, options)
+    out = stack_runs(model, *_columns(rows), bearing_model, opts.as_dict())
     cancelled = cancel is not None and cancel.is_set()
     complete = len(rows) == len(speeds)
     out.attrs["critical_speeds_rpm"] = (critical_speeds_in_range(model, speeds)
@@ -372,7 +344,7 @@ def _columns(rows):
             [r[3] for r in rows])
 
 
-def _sweep_serial(model, speeds, bearing_model, progress, cancel, on_result, options,
+def _sweep_serial(model, speeds, bearing_model, progress, cancel, on_result, opts,
                   store_folder=None):
     """Rows (speed, summary or None, status, message) of the speeds computed in turn;
     stops early (keeping the rows) on ``cancel`` or Ctrl-C."""
@@ -380,25 +352,23 @@ def _sweep_serial(model, speeds, bearing_model, progress, cancel, on_result, opt
     if store_folder is not None:
         from tgear.runs.store import SweepStore
         store = SweepStore(store_folder, attach=True)
-    options = dict(options)
-    batch = int(options.pop("batch", 0) or 0)
-    engine = options.pop("batch_engine", "auto")
-    if batch > 1:
+    if opts.batch > 1:
         from tgear.dynamics.batch import batchable
-        why = batchable(model, bearing_model, options.get("mesh_model", "nonlinear"))
+        why = batchable(model, bearing_model, opts.mesh_model)
         if why is None:
-            return _sweep_batched(model, speeds, bearing_model, batch, progress, cancel,
-                                  on_result, options, store, engine)
+            return _sweep_batched(model, speeds, bearing_model, opts, progress, cancel,
+                                  on_result, store)
         import warnings
-        warnings.warn(f"batch = {batch} ignored: {why}", stacklevel=3)
+        warnings.warn(f"batch = {opts.batch} ignored: {why}", stacklevel=3)
     rows = []
-    continuation = options.pop("continuation", False)
+    continuation = opts.continuation
+    one = dataclasses.replace(opts, batch=0, continuation=False)
     previous = None
     for i, speed in enumerate(speeds):
         if cancel is not None and cancel.is_set():
             break
         try:
-            row, state = _speed_row(model, speed, bearing_model, cancel, previous, options)
+            row, state = _speed_row(model, speed, bearing_model, cancel, previous, one)
             previous = state if continuation else None
         except KeyboardInterrupt:
             if cancel is not None:
@@ -414,13 +384,12 @@ def _sweep_serial(model, speeds, bearing_model, progress, cancel, on_result, opt
     return rows
 
 
-def _speed_row(model, speed, bearing_model, cancel, previous, options):
-    """(row, final state or None) of one speed by the one-speed driver: the row is
-    (speed, summary, "ok", "") or, for a numerical failure, (speed, None, "failed",
+def _speed_row(model, speed, bearing_model, cancel, previous, opts):
+    """(row, final state or None) of one speed run alone: the row is (speed,
+    summary, "ok", "") or, for a numerical failure, (speed, None, "failed",
     message)."""
     try:
-        ds, state = _simulate(model, speed, bearing_model, cancel=cancel, previous=previous,
-                              **options)
+        ds, state = _simulate(model, speed, bearing_model, opts, cancel=cancel, previous=previous)
         return (float(speed), summary_variables(ds), "ok", ""), state
     except (SimulationError, StaticError, BearingError) as exc:
         return _failed_row(speed, exc), None
@@ -430,9 +399,6 @@ def _failed_row(speed, exc):
     return (float(speed), None, "failed", str(exc))
 
 
-_SETUP_OPTIONS = ("mesh_model", "steps_per_mesh", "imbalance", "backend", "static",
-                  "resolve_contact_events")
-_RUN_OPTIONS = ("record_revolutions", "max_transient_revolutions", "steady_tolerance")
 
 
 #: A batch shares one step count per mesh period; where ``solver.max_time_step_us``
@@ -456,23 +422,16 @@ def batch_speeds(model, speeds, batch, steps_per_mesh=None):
     return list(speeds[:len(counts)]), max(counts)
 
 
-def _sweep_batched(model, speeds, bearing_model, batch, progress, cancel, on_result, options,
-                   store, engine="auto"):
-    """Rows of the speeds integrated ``batch`` at a time in lock step
-    (:func:`tgear.dynamics.batch.run_batch`), grouped by :func:`batch_speeds`. A speed the
-    batch cannot step is rerun alone with the one-speed driver (:func:`_simulate`,
+def _sweep_batched(model, speeds, bearing_model, opts, progress, cancel, on_result, store):
+    """Rows of the speeds integrated ``opts.batch`` at a time in lock step
+    (:func:`tgear.dynamics.run.run_batch`), grouped by :func:`batch_speeds`. A speed
+    the batch cannot step is rerun alone by the one-speed steps (:func:`_simulate`,
     at the batch's step count), so its result or message is that of a serial sweep."""
     from tgear.dynamics.batch import batch_key
     from tgear.dynamics.run import run_batch
-    from tgear.config import ConfigError
-    if options.pop("continuation", False):
-        raise ConfigError("batch and continuation cannot be combined: the speeds of a batch "
-                          "start together")
-    unknown = set(options) - set(_SETUP_OPTIONS) - set(_RUN_OPTIONS)
-    if unknown:
-        raise ConfigError(f"sweep options {sorted(unknown)}: not known to a batched sweep")
-    setup_kw = {k: options[k] for k in _SETUP_OPTIONS if k in options}
-    run_kw = {k: options[k] for k in _RUN_OPTIONS if k in options}
+    batch = opts.batch
+    alone = dataclasses.replace(opts, batch=0, engine="numpy" if opts.engine == "numpy"
+                                else "python")
     rows = {}
     done = 0
 
@@ -491,13 +450,14 @@ def _sweep_batched(model, speeds, bearing_model, batch, progress, cancel, on_res
         pending = list(map(float, speeds))
         try:
             while pending and not (cancel is not None and cancel.is_set()):
-                chunk, n_steps = batch_speeds(model, pending, batch, setup_kw.get("steps_per_mesh"))
+                chunk, n_steps = batch_speeds(model, pending, batch, opts.steps_per_mesh)
                 del pending[:len(chunk)]
                 group = []
                 for speed in chunk:
                     try:
                         group.append(setup_dynamics(model, speed, bearing_model=bearing_model,
-                                                    **dict(setup_kw, steps_per_mesh=n_steps)))
+                                                    **dict(opts.setup_kwargs(),
+                                                           steps_per_mesh=n_steps)))
                     except (StaticError, BearingError, SimulationError) as exc:
                         emit(speed, _failed_row(speed, exc))
                 for part in _split_by_key(group, batch_key):
@@ -507,12 +467,13 @@ def _sweep_batched(model, speeds, bearing_model, batch, progress, cancel, on_res
                         ds.attrs["continued_from_rpm"] = float("nan")
                         emit(part[i].speed_rpm, (part[i].speed_rpm, summary_variables(ds), "ok", ""))
 
-                    _, failures = run_batch(part, on_finished=finished, cancel=cancel, **run_kw)
+                    _, failures = run_batch(part, on_finished=finished, cancel=cancel,
+                                            **opts.schedule_kwargs())
                     for i, (rerun, message) in sorted(failures.items()):
                         speed = part[i].speed_rpm
                         emit(speed, _speed_row(model, speed, bearing_model, cancel, None,
-                                               dict(options, steps_per_mesh=n_steps,
-                                                    engine="python"))[0]
+                                               dataclasses.replace(alone,
+                                                                   steps_per_mesh=n_steps))[0]
                              if rerun else (speed, None, "failed", message))
         except KeyboardInterrupt:
             if cancel is not None:
@@ -545,16 +506,16 @@ def critical_speeds_in_range(model, speeds, n_max: int = 6) -> list:
     return [float(v) for v in rows[:n_max]]
 
 
-def _sweep_chunk(config_toml, speeds, bearing_model, options, store_folder=None):
+def _sweep_chunk(config_toml, speeds, bearing_model, opts, store_folder=None):
     """Worker side of a parallel sweep: rebuild the model, sweep a chunk of speeds
     (each finished speed goes to the store, if any, as it finishes)."""
     from tgear.config import loads_config
     from tgear.model.assembly import build_model
     model = build_model(loads_config(config_toml))
-    return _sweep_serial(model, speeds, bearing_model, None, None, None, options, store_folder)
+    return _sweep_serial(model, speeds, bearing_model, None, None, None, opts, store_folder)
 
 
-def _sweep_parallel(model, speeds, bearing_model, executor, progress, options, store_folder=None):
+def _sweep_parallel(model, speeds, bearing_model, executor, progress, opts, store_folder=None):
     """Chunks of contiguous speeds on a ``concurrent.futures.Executor`` (processes
     must use the spawn start method: Taichi hangs in forked children). Each
     worker initialises Taichi itself. Results are stacked in speed order."""
@@ -562,7 +523,7 @@ def _sweep_parallel(model, speeds, bearing_model, executor, progress, options, s
     n_chunks = min(len(speeds), 2 * n_workers)
     chunks = [c for c in np.array_split(speeds, n_chunks) if len(c)]
     toml = model.config.to_toml()
-    futures = [executor.submit(_sweep_chunk, toml, c, bearing_model, options, store_folder)
+    futures = [executor.submit(_sweep_chunk, toml, c, bearing_model, opts, store_folder)
                for c in chunks]
     rows, done = [], 0
     for f, c in zip(futures, chunks):
@@ -625,14 +586,17 @@ PARAM_SHORTCUTS = {
 
 
 def parameter_sweep(config, name, values, speeds_rpm, bearing_model="nonlinear", *,
-                    progress=None, cancel=None, store=None, **options) -> xr.Dataset:
+                    options=None, progress=None, cancel=None, store=None,
+                    **kwargs) -> xr.Dataset:
     """A grid sweep: speeds × values of a second parameter.
 
     ``name`` is ``bearing_model`` (values "linear"/"nonlinear"), a shortcut of
     :data:`PARAM_SHORTCUTS` (``helix_angle_deg`` is the base helix angle β_b, the
     paper's parameter) or any dotted config key. The result has the dims
-    ``(name, speed_rpm)``. ``store``: as in :func:`sweep`, one subfolder per value.
+    ``(name, speed_rpm)``. ``store``: as in :func:`sweep`, one subfolder per value;
+    ``options`` and ``kwargs``: the run options, as in :func:`sweep`.
     """
+    opts = RunOptions.of(options, **kwargs)
     import threading
     import xarray as xr
     from tgear.model.assembly import build_model
@@ -651,8 +615,9 @@ def parameter_sweep(config, name, values, speeds_rpm, bearing_model="nonlinear",
         sub = None
         if store is not None:
             from tgear.runs.store import fingerprint
-            sub = store.child(f"{name}={value}", fingerprint(model.config.to_toml(), bm, options))
-        ds = sweep(model, speeds_rpm, bm, progress=prog, cancel=cancel, store=sub, **options)
+            sub = store.child(f"{name}={value}", fingerprint(model.config.to_toml(), bm,
+                                                              opts.as_dict()))
+        ds = sweep(model, speeds_rpm, bm, options=opts, progress=prog, cancel=cancel, store=sub)
         parts.append(ds)
         if cancel is not None and cancel.is_set():
             break
