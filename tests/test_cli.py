@@ -44,6 +44,7 @@ def test_bad_input_exit_2_one_line(args, text):
     assert text in r.stderr and len(r.stderr.strip().splitlines()) == 1
 
 
+@pytest.mark.slow     # whole programs in fresh processes: the system tier
 def test_run_sweep_plot_round_trip(tmp_path):
     """run and sweep write a Dataset, CSV and figures; plot re-plots; existing
     outputs are kept without --force; results reopen identical."""
@@ -73,6 +74,7 @@ def test_run_sweep_plot_round_trip(tmp_path):
     assert (tmp_path / "p" / "dynamic_coefficient.png").exists()
 
 
+@pytest.mark.slow     # a fresh process compiles the kernel: the system tier
 def test_run_with_the_compiled_engine(tmp_path):
     """`tgear run --engine compiled` (or the config's solver.engine) integrates with
     the compiled steps and says so in the results; --engine overrides the config's;

@@ -124,14 +124,14 @@ def test_journal_on_the_clearance_circle_is_a_bearing_error(case, backend):
 
 
 def test_solver_forces_tangent_is_the_twins(case):
-    """_Forces on either backend: the same f_S and reduced tangents."""
+    """SpeedForces on either backend: the same f_S and reduced tangents."""
     import dataclasses
     model, s = case
     xs = s.U0[s.nl_dofs] * 1.001
     vs = np.full(len(xs), 1e-3)
     out = {}
     for backend in ("taichi", "numpy"):
-        f, tangent = _Forces(dataclasses.replace(s, backend=backend))(xs, vs, 2.5e-4)
+        f, tangent = SpeedForces(dataclasses.replace(s, backend=backend))(xs, vs, 2.5e-4)
         dx, dv = tangent()
         out[backend] = (f.copy(), dx.copy(), dv.copy())
     for a, b in zip(out["taichi"], out["numpy"]):
@@ -145,7 +145,7 @@ def test_non_finite_or_overflowing_journal_is_a_bearing_error(case, backend):
     NaN itself: the solver's forces test the journals' outputs)."""
     import dataclasses
     model, s = case
-    forces = _Forces(dataclasses.replace(s, backend=backend))
+    forces = SpeedForces(dataclasses.replace(s, backend=backend))
     nm = len(s.mesh_pos)
     xs = s.U0[s.nl_dofs].copy()
     vs = np.zeros_like(xs)
