@@ -26,6 +26,7 @@ small batches run a serial variant of each kernel (``SERIAL_BELOW_*``).
 
 # no `from __future__ import annotations`: Taichi reads the annotations as objects
 
+import functools
 import math
 
 import numpy as np
@@ -48,7 +49,6 @@ SERIAL_BELOW_ALIGNED = 1024
 SERIAL_BELOW_TILTED = 64
 
 _PI = math.pi
-_rule_cache: dict = {}
 
 # Gauss–Legendre nodes and weights on [−1, 1], compile-time constants of the kernels
 # (no Taichi field: a field is materialised on first use, which Taichi allows on
@@ -290,10 +290,15 @@ def tilted_rule_table(n_theta, n_z):
     integration matrix of the Lagrange basis on the s_z nodes, built from the
     Legendre expansion ℓ_k = Σ_m (m + ½) w_k P_m(s_k) P_m and
     ∫_{−1}^{t} P_m = (P_{m+1}(t) − P_{m−1}(t))/(2m + 1) (m ≥ 1), t + 1 (m = 0).
+    A constant of the sizes: made once per (n_theta, n_z), read-only.
     """
-    key = (int(n_theta), int(n_z))
-    if key in _rule_cache:
-        return _rule_cache[key]
+    return _rule_table(int(n_theta), int(n_z))
+
+
+@functools.lru_cache(maxsize=64)
+def _rule_table(n_theta: int, n_z: int) -> np.ndarray:
+    """:func:`tilted_rule_table` (a pure function of the sizes, remembered)."""
+    key = (n_theta, n_z)
     if not (1 <= key[0] and 2 <= key[1] <= NZ_MAX):
         raise ValueError(f"need n_theta >= 1 and 2 <= n_z <= {NZ_MAX}, got {key}")
     leg = np.polynomial.legendre
@@ -308,7 +313,7 @@ def tilted_rule_table(n_theta, n_z):
     coef = (np.arange(n)[:, None] + 0.5) * wz[None, :] * P[:n]  # (m, k)
     S = anti.T @ coef
     table = np.concatenate([st, wt, sz, wz, S.ravel()])
-    _rule_cache[key] = table
+    table.setflags(write=False)
     return table
 
 

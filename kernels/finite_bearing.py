@@ -569,24 +569,17 @@ def _solve_jfo(params: ti.types.ndarray(dtype=ti.f64, ndim=2),
             _write_out(out, b, s, R, C, mu, om, f, jac, status)
 
 
-_scratch: dict = {}
-
-
 def _coef_scratch(nb, m, nt, width=4):
-    key = (nb, m, nt, width)
-    a = _scratch.get(key)
-    if a is None:
-        a = _scratch[key] = np.zeros((nb, m, nt, width))
-    return a
+    """(nb, m, n_theta, width): the film coefficients of each row, written by the
+    kernel before it reads them (a fresh array per call, next to the PSOR solve's
+    milliseconds)."""
+    return np.zeros((nb, m, nt, width))
 
 
 def _jfo_scratch(nb, m, nt, nz):
-    """(nb·m, 5 n_theta n_z + 8): the JFO work rows [Π, r, flags, perturbed Π and r, ∂f]."""
-    key = ("jfo", nb, m, nt, nz)
-    a = _scratch.get(key)
-    if a is None:
-        a = _scratch[key] = np.zeros((nb * m, 5 * nt * nz + 8))
-    return a
+    """(nb·m, 5 n_theta n_z + 8): the JFO work rows [Π, r, flags, perturbed Π and r, ∂f],
+    filled by the kernel from ``pressure`` and ``adjoint`` (a fresh array per call)."""
+    return np.zeros((nb * m, 5 * nt * nz + 8))
 
 
 #: central-difference step of the JFO Jacobian (in X, Y; × |(a, b)| in a, b).

@@ -9,10 +9,15 @@ How it is fast (docs/architecture.md §7)
 -----------------------------
 * One ndarray argument (each costs ~20 µs here: three of them made the launch
   ~40 µs dearer): the work array [packed static | X | out] of a
-  :class:`MeshWorkspace`, with the packed static array of the mesh (built once
-  per mesh and cached), the inputs X = [θ1, q] (B, 1 + n_m) and the packed
-  outputs (B, n_out); the per-point outputs are views. The solver keeps a
-  workspace; :func:`mesh_contact` uses a cached one and copies the outputs.
+  :class:`MeshWorkspace`, with the packed static array of the mesh
+  (:func:`pack_static`, copied in once per workspace), the inputs X = [θ1, q]
+  (B, 1 + n_m) and the packed outputs (B, n_out); the per-point outputs are
+  views. The caller owns the workspaces: a solver keeps one
+  (:class:`tgear.kernels.forces.ForcesWorkspace` holds the dynamics'), or a
+  :class:`MeshWorkspaces` for the batch sizes it evaluates, passed as
+  ``workspace=`` to :func:`mesh_contact`; without one, a call makes a fresh
+  workspace (~0.1 ms more). :func:`mesh_contact` copies the outputs. Nothing is
+  kept on the mesh or in this module but the compiled kernel.
 * Within a group of slices that share the pinion element, the gear element and
   the helix half, the structure vectors are exact cubics in the local slice
   coordinate t: A_j = Σ_p t_j^p α_p, B_j = Σ_p t_j^p β_p on 24 local DOFs. So
@@ -58,7 +63,7 @@ import numpy as np
 
 from tgear.elements.mesh_state import MeshState
 
-__all__ = ["mesh_contact", "MeshWorkspace", "pack_static", "PARALLEL_POINTS"]
+__all__ = ["mesh_contact", "MeshWorkspace", "MeshWorkspaces", "pack_static", "PARALLEL_POINTS"]
 
 PARALLEL_POINTS = 200_000
 """B · n_points from which the loops run on the thread pool. Measured on the 2-core
@@ -77,10 +82,8 @@ _kernel = None
 
 
 def pack_static(mesh) -> np.ndarray:
-    """The packed static array of ``mesh`` (cached on the mesh)."""
-    cached = mesh._cache.get("taichi_static")
-    if cached is not None:
-        return cached
+    """The packed static array of ``mesh`` (module docstring): a pure function of
+    the mesh (~0.1 ms for the paper's), made for each :class:`MeshWorkspace`."""
     g = mesh.groups
     chunks = _chunks(mesh)
     ng, nc = len(g["start"]), len(chunks)
@@ -105,9 +108,7 @@ def pack_static(mesh) -> np.ndarray:
     for name, v in values.items():
         head[_H[name]] = v
     head[_H["n_static"]] = HEADER + sum(len(p) for p in parts)
-    packed = np.ascontiguousarray(np.concatenate([head] + parts), dtype=np.float64)
-    mesh._cache["taichi_static"] = packed
-    return packed
+    return np.ascontiguousarray(np.concatenate([head] + parts), dtype=np.float64)
 
 
 def _chunks(mesh) -> np.ndarray:
@@ -134,23 +135,15 @@ def _out_layout(n_m: int, n_p: int, n_c: int, need_K: bool, n_s: int, n_k: int) 
     return o
 
 
-def _layout(mesh, need_K: bool) -> dict:
-    """The output layout of ``mesh`` (cached on the mesh)."""
-    key = ("taichi_layout", bool(need_K))
-    lay = mesh._cache.get(key)
-    if lay is None:
-        static = pack_static(mesh)
-        lay = mesh._cache[key] = _out_layout(mesh.n_dofs, mesh.n_points,
-                                             int(static[_H["n_c"]]), need_K, mesh.n_slices,
-                                             mesh.n_lines)
-    return lay
+def mesh_contact(mesh, q, theta1, need_K: bool = True, workspace=None) -> MeshState:
+    """Evaluate the mesh at q (B, n_m), θ1 (B,) with one Taichi launch (see module doc).
 
-
-def mesh_contact(mesh, q, theta1, need_K: bool = True) -> MeshState:
-    """Evaluate the mesh at q (B, n_m), θ1 (B,) with one Taichi launch (see module doc)."""
+    ``workspace``: the caller's :class:`MeshWorkspaces` of this mesh, or a
+    :class:`MeshWorkspace` for B states and this ``need_K``; None makes a fresh
+    one for this call (for calls outside a loop)."""
     q = np.atleast_2d(np.asarray(q, dtype=float))
     theta = np.atleast_1d(np.asarray(theta1, dtype=float))
-    ws = _workspace(mesh, len(q), need_K)
+    ws = _resolve(workspace, mesh, len(q), need_K)
     ws.X[:, 0] = theta
     ws.X[:, 1:] = q
     ws.launch()
@@ -158,12 +151,38 @@ def mesh_contact(mesh, q, theta1, need_K: bool = True) -> MeshState:
     return ws.views(out)
 
 
-def _workspace(mesh, nb: int, need_K: bool) -> "MeshWorkspace":
-    """The cached workspace of ``mesh`` for nb states (the last size asked for)."""
-    ws = mesh._cache.get("taichi_workspace")
-    if ws is None or ws.nb != nb or ws.need_K != int(need_K):
-        ws = mesh._cache["taichi_workspace"] = MeshWorkspace(mesh, need_K, nb)
-    return ws
+def _resolve(workspace, mesh, nb: int, need_K: bool) -> "MeshWorkspace":
+    """The :class:`MeshWorkspace` a :func:`mesh_contact` call runs on."""
+    if workspace is None:
+        return MeshWorkspace(mesh, need_K, nb)
+    if isinstance(workspace, MeshWorkspaces):
+        workspace = workspace.get(nb, need_K)
+    if workspace.mesh is not mesh or workspace.nb != nb or workspace.need_K != int(need_K):
+        raise ValueError(f"mesh_contact: the workspace is for {workspace.nb} states "
+                         f"(need_K={bool(workspace.need_K)}) of "
+                         f"{'this' if workspace.mesh is mesh else 'another'} mesh; the call "
+                         f"has {nb} states (need_K={bool(need_K)})")
+    return workspace
+
+
+class MeshWorkspaces:
+    """The :class:`MeshWorkspace` s of one mesh that a caller keeps for its
+    evaluations (a solver's Newton iterations), one per (batch size, need_K),
+    each made at its first use; pass it as ``workspace=`` to :func:`mesh_contact`
+    (or :meth:`tgear.elements.mesh.GearMesh.evaluate`). Its buffers are the
+    caller's: they live as long as it keeps this object."""
+
+    def __init__(self, mesh):
+        self.mesh = mesh
+        self._made: dict = {}
+
+    def get(self, nb: int, need_K: bool = True) -> "MeshWorkspace":
+        """The workspace for ``nb`` states (``need_K``: with K_M)."""
+        key = (int(nb), bool(need_K))
+        ws = self._made.get(key)
+        if ws is None:
+            ws = self._made[key] = MeshWorkspace(self.mesh, need_K, nb)
+        return ws
 
 
 class MeshWorkspace:
@@ -176,19 +195,21 @@ class MeshWorkspace:
     :meth:`evaluate` writes one state (θ1, q), launches and returns a
     :class:`MeshState` without batch dimension whose arrays are views into
     ``out``, overwritten by the next call. :func:`mesh_contact` runs the same
-    launch.
+    launch. ``serial``: run the kernel's loops serially (None: when
+    nb · n_points < ``PARALLEL_POINTS``, read here).
     """
 
-    def __init__(self, mesh, need_K: bool = True, nb: int = 1):
+    def __init__(self, mesh, need_K: bool = True, nb: int = 1, serial: bool | None = None):
         self.mesh, self.need_K, self.nb = mesh, int(need_K), int(nb)
         static = pack_static(mesh)
-        self.lay = lay = _layout(mesh, need_K)
+        self.lay = lay = _out_layout(mesh.n_dofs, mesh.n_points, int(static[_H["n_c"]]),
+                                     need_K, mesh.n_slices, mesh.n_lines)
         nx = 1 + mesh.n_dofs
         self.work = np.zeros(len(static) + nb * (nx + lay["size"]))
         self.work[:len(static)] = static
         self.X = self.work[len(static):len(static) + nb * nx].reshape(nb, nx)
         self.out = self.work[len(static) + nb * nx:].reshape(nb, lay["size"])
-        self.serial = nb * mesh.n_points < PARALLEL_POINTS
+        self.serial = nb * mesh.n_points < PARALLEL_POINTS if serial is None else bool(serial)
         self._launch = None
         self.state = None
         ns, nk = mesh.n_slices, mesh.n_lines

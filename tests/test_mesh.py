@@ -282,6 +282,64 @@ def test_mesh_workspace_matches_its_twin_and_mesh_contact(name):
     assert a.force is first  # the same buffer, overwritten
 
 
+def test_mesh_holds_no_mutable_state(helical_model):
+    """A mesh's attributes are the same objects before and after evaluations on
+    both backends, a contact solution, the tangent and the mean stiffness: nothing
+    is written onto the immutable mesh. Its derived tangent data is read-only,
+    and ``dataclasses.replace`` computes it again for the new fields."""
+    import dataclasses
+    mesh = mesh_of(helical_model)
+    before = dict(vars(mesh))
+    q, theta = random_states(mesh, 2, seed=3)
+    for backend in ("numpy", "taichi"):
+        mesh.evaluate(q, theta, backend)
+        mesh.evaluate(q[0], theta[0], backend, need_K=False)
+    quasi_static_te(mesh, 500.0, [0.1, 0.2], backend="taichi")      # solve_contact inside
+    mesh.tangent_from_sums(np.ones((3, mesh.n_slices)))
+    mesh.mean_stiffness()
+    after = vars(mesh)
+    assert after.keys() == before.keys()
+    assert all(after[k] is v for k, v in before.items())
+    assert not any(isinstance(v, dict) for k, v in after.items() if k != "groups")
+    Q, At, Bt = mesh.tangent_basis()
+    for a in (Q, At, Bt, mesh._slice_products()):
+        assert not a.flags.writeable
+    assert mesh.tangent_basis() is mesh.tangent_basis()
+    other = mesh.tangent_basis(rtol=1e-8)          # another tolerance: computed, not kept
+    np.testing.assert_array_equal(other[0], Q)
+    spur = dataclasses.replace(mesh, B=np.zeros_like(mesh.B))
+    assert spur.spur and not mesh.spur
+    assert spur.tangent_basis()[0].shape[1] < Q.shape[1]
+    assert spur._slice_products().shape[0] == mesh.n_slices < mesh._slice_products().shape[0]
+
+
+def test_caller_owned_workspaces_give_the_fresh_results(helical_model):
+    """``mesh_workspaces`` keeps one kernel workspace per (batch size, need_K) for
+    its owner; evaluations on it equal those on a fresh workspace per call, bit for
+    bit; a workspace of another size or mesh is refused; the twin needs none."""
+    from tgear.elements.mesh import mesh_workspaces
+    from tgear.kernels.mesh import MeshWorkspace, MeshWorkspaces, mesh_contact
+    mesh = mesh_of(helical_model)
+    pool = mesh_workspaces(mesh, "taichi")
+    assert isinstance(pool, MeshWorkspaces) and mesh_workspaces(mesh, "numpy") is None
+    with pytest.raises(ValueError, match="backend"):
+        mesh_workspaces(mesh, "cuda")
+    q, theta = random_states(mesh, 3, seed=4)
+    for rows in (slice(0, 1), slice(0, 3)):
+        for need_K in (True, False):
+            kept = mesh.evaluate(q[rows], theta[rows], "taichi", need_K=need_K, workspace=pool)
+            again = mesh.evaluate(q[rows], theta[rows], "taichi", need_K=need_K, workspace=pool)
+            fresh = mesh.evaluate(q[rows], theta[rows], "taichi", need_K=need_K)
+            for field in ("delta", "force", "total_force", "gen_force", "K"):
+                for other in (again, fresh):
+                    np.testing.assert_array_equal(getattr(kept, field), getattr(other, field))
+    assert pool.get(3, True) is pool.get(3, True) and pool.get(3, True) is not pool.get(1, True)
+    with pytest.raises(ValueError, match="workspace is for 1 states"):
+        mesh_contact(mesh, q, theta, workspace=MeshWorkspace(mesh, nb=1))
+    with pytest.raises(ValueError, match="another mesh"):
+        mesh_contact(mesh, q[:1], theta[:1], workspace=MeshWorkspace(mesh_of(helical_model)))
+
+
 def test_batch_equals_single_evaluations(helical_model):
     """A batch of (q, θ1) rows gives the single evaluations (1e-14 relative)."""
     mesh = mesh_of(helical_model)

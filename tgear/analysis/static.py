@@ -29,6 +29,7 @@ from functools import cached_property
 
 import numpy as np
 
+from tgear.elements.mesh import mesh_workspaces
 from tgear.model.loads import brake_dof, rigid_modes, static_loads
 from tgear.model.assembly import Model
 
@@ -156,24 +157,26 @@ def _bearing_state(site, U, F, J, omega) -> BearingState:
 
 # ----------------------------------------------------------------- residual
 
-def _assemble(model: Model, U, theta1, omega1, F_ext, backend):
+def _assemble(model: Model, U, theta1, omega1, F_ext, backend, workspace=None):
     """Residual K U + f_M − F_b − F_ext and the tangent's block on the nonlinear
     DOFs (:attr:`Model.nonlinear_dofs`: the mesh and journal DOFs, sorted, each once
     — a bearing may sit on a gear-body node), K + K_M + K_b there (the tangent
-    equals K elsewhere). One state: U (n_dof,), θ1; :func:`_assemble_many` for m."""
+    equals K elsewhere). One state: U (n_dof,), θ1; :func:`_assemble_many` for m.
+    ``workspace``: the mesh evaluations' buffers
+    (:func:`tgear.elements.mesh.mesh_workspaces`; None: fresh ones)."""
     r, T_nl, st, F, J = _assemble_many(model, U[None], np.atleast_1d(theta1), omega1, F_ext,
-                                       backend)
+                                       backend, workspace)
     return r[0], T_nl[0], st.squeeze(), F[:, 0], J[:, 0]
 
 
-def _assemble_many(model: Model, U, theta1, omega1, F_ext, backend):
+def _assemble_many(model: Model, U, theta1, omega1, F_ext, backend, workspace=None):
     """:func:`_assemble` of m states U (m, n_dof) at the angles θ1 (m,): residuals
     (m, n_dof), blocks (m, s, s), the batched MeshState, F_b (nb, m, 2) and
     J_b (nb, m, 2, 4)."""
     K = model.K_dense
     r = U @ K.T - F_ext
     mesh = model.mesh
-    st = mesh.evaluate(U[:, mesh.dofs], theta1, backend=backend)
+    st = mesh.evaluate(U[:, mesh.dofs], theta1, backend=backend, workspace=workspace)
     nl = model.nonlinear_dofs
     T_nl = np.repeat(K[np.ix_(nl, nl)][None], len(U), axis=0)
     r[:, mesh.dofs] += st.gen_force
@@ -259,7 +262,7 @@ class _NewtonMatrix:
 
 
 def static_state(model: Model, omega1: float, theta1: float, U0, F_ext, *, backend="numpy",
-                 tol=1e-12, max_iter=60, newton=None):
+                 tol=1e-12, max_iter=60, newton=None, workspace=None):
     """Newton-Raphson with the contact active set on the full model at one angle.
 
     The brake θ_z is held. Converges when the residual is below 1e-9 of the
@@ -268,8 +271,11 @@ def static_state(model: Model, omega1: float, theta1: float, U0, F_ext, *, backe
     at its floor, where further increments are rounding noise.
     ``newton``: a :class:`_NewtonMatrix` to solve with, kept across the
     positions of a static solution (the first converged tangent becomes its
-    base). Returns (U, MeshState, F_b (nb, 2), J_b (nb, 2, 4), iterations).
+    base). ``workspace``: the buffers of the mesh evaluations
+    (:func:`tgear.elements.mesh.mesh_workspaces`; None: made here for the
+    iterations). Returns (U, MeshState, F_b (nb, 2), J_b (nb, 2, 4), iterations).
     """
+    ws = mesh_workspaces(model.mesh, backend) if workspace is None else workspace
     fixed = brake_dof(model)
     free = np.setdiff1d(np.arange(model.n_dof), [fixed])
     keep_base = newton is not None
@@ -280,13 +286,13 @@ def static_state(model: Model, omega1: float, theta1: float, U0, F_ext, *, backe
     length_scale = min(b.bearing.clearance for b in model.bearings)
     reseats = 0
     for it in range(1, max_iter + 1):
-        r, T_nl, st, F, J = _assemble(model, U, theta1, omega1, F_ext, backend)
+        r, T_nl, st, F, J = _assemble(model, U, theta1, omega1, F_ext, backend, ws)
         if not st.active.any():
             # teeth apart: the pinion's rotation has no stiffness (a singular
             # tangent); rotate it rigidly back into contact first
-            U = U + _rigid_mesh_load(model, theta1, backend, base=U)[1]
+            U = U + _rigid_mesh_load(model, theta1, backend, base=U, workspace=ws)[1]
             U[fixed] = 0.0
-            r, T_nl, st, F, J = _assemble(model, U, theta1, omega1, F_ext, backend)
+            r, T_nl, st, F, J = _assemble(model, U, theta1, omega1, F_ext, backend, ws)
             reseats += 1
             if not st.active.any():
                 raise StaticError(f"static Newton at θ1 = {theta1:.6f} rad, "
@@ -297,7 +303,7 @@ def static_state(model: Model, omega1: float, theta1: float, U0, F_ext, *, backe
         U[free] += du
         if _converged(model, U_old[None], r[None], du[None], free, tol * length_scale * 1e3,
                       1e-9 * load_scale)[0]:
-            r, T_nl, st, F, J = _assemble(model, U, theta1, omega1, F_ext, backend)
+            r, T_nl, st, F, J = _assemble(model, U, theta1, omega1, F_ext, backend, ws)
             if keep_base and newton.base is None:
                 newton.set_base(T_nl)
             return U, st, F, J, it
@@ -308,21 +314,24 @@ def static_state(model: Model, omega1: float, theta1: float, U0, F_ext, *, backe
 
 
 def static_states(model: Model, omega1: float, theta1, U0, F_ext, *, backend="numpy",
-                  tol=1e-12, max_iter=60, newton=None):
+                  tol=1e-12, max_iter=60, newton=None, workspace=None):
     """The static states at the pinion angles ``theta1`` (m,), by Newton in lock
     step from U0 (:func:`static_state`'s iteration and convergence test for each
     angle; the residuals and the Woodbury solves of all angles stacked, the
     converged ones held). ``newton``: a :class:`_NewtonMatrix` with its base set (the
-    converged tangent of a nearby state). Returns U (m, n_dof) and the batched
-    MeshState at the solutions."""
+    converged tangent of a nearby state). ``workspace`` as for
+    :func:`static_state`. Returns U (m, n_dof) and the batched MeshState at the
+    solutions."""
+    ws = mesh_workspaces(model.mesh, backend) if workspace is None else workspace
     fixed = brake_dof(model)
     free = np.setdiff1d(np.arange(model.n_dof), [fixed])
     theta1 = np.asarray(theta1, dtype=float)
     if newton is None or newton.base is None:
         out = [static_state(model, omega1, th, U0, F_ext, backend=backend, tol=tol,
-                            max_iter=max_iter, newton=newton)[0] for th in theta1]
+                            max_iter=max_iter, newton=newton, workspace=ws)[0] for th in theta1]
         U = np.array(out)
-        return U, model.mesh.evaluate(U[:, model.mesh.dofs], theta1, backend=backend)
+        return U, model.mesh.evaluate(U[:, model.mesh.dofs], theta1, backend=backend,
+                                      workspace=ws)
     U = np.repeat(np.asarray(U0, dtype=float)[None], len(theta1), axis=0)
     U[:, fixed] = 0.0
     load_scale = max(np.abs(F_ext).max(), 1.0)
@@ -332,7 +341,7 @@ def static_states(model: Model, omega1: float, theta1, U0, F_ext, *, backend="nu
         # every angle is evaluated each iteration (the converged ones stay put): the
         # kernels' workspaces keep their size, and no evaluation depends on when
         # the others converged
-        r, T_nl, st, _, _ = _assemble_many(model, U, theta1, omega1, F_ext, backend)
+        r, T_nl, st, _, _ = _assemble_many(model, U, theta1, omega1, F_ext, backend, ws)
         if done.all():
             return U, st
         du = newton.solve(T_nl, -r[:, free])
@@ -342,7 +351,7 @@ def static_states(model: Model, omega1: float, theta1, U0, F_ext, *, backend="nu
         U[:, free] += du
         done |= conv
     if done.all():          # converged at the last iteration
-        return U, _assemble_many(model, U, theta1, omega1, F_ext, backend)[2]
+        return U, _assemble_many(model, U, theta1, omega1, F_ext, backend, ws)[2]
     i = int(np.flatnonzero(~done)[0])
     raise StaticError(f"static Newton did not converge at θ1 = {theta1[i]:.6f} rad, "
                       f"{omega1 * 60 / (2 * np.pi):.1f} rpm after {max_iter} iterations: "
@@ -408,21 +417,24 @@ def _pinion_rotation(model: Model) -> np.ndarray:
     return rot
 
 
-def _rigid_mesh_load(model: Model, theta1: float, backend: str, base=None):
+def _rigid_mesh_load(model: Model, theta1: float, backend: str, base=None, workspace=None):
     """The pinion's rigid rotation that makes the mesh transmit C_m, and its
     generalised mesh force: δ with the mesh torque on the pinion t(U_0 + δ r) = C_m
     (r: unit rotation θ_z of every pinion node; U_0 = ``base``, zero by default:
     rigid bodies at their centres). A 1-D Newton on δ, doubling δ while the
     teeth are apart (the drive flanks close for δ > 0; a δ ≤ 0 with the teeth
     apart restarts from |δ|). Returns (f_M (n_dof,), δ r (n_dof,)); a
-    StaticError when no rotation brings the teeth into contact."""
+    StaticError when no rotation brings the teeth into contact. ``workspace`` as
+    for :func:`static_state`."""
     mesh = model.mesh
+    ws = mesh_workspaces(mesh, backend) if workspace is None else workspace
     torque = model.config.operating.input_torque
     base = np.zeros(model.n_dof) if base is None else np.asarray(base, float)
     rot = _pinion_rotation(model)
     delta = torque / (model.gear_pair.base_radius1 ** 2 * max(mesh.mean_stiffness(), 1.0))
     for _ in range(200):
-        st = mesh.evaluate((base + delta * rot)[mesh.dofs], theta1, backend=backend)
+        st = mesh.evaluate((base + delta * rot)[mesh.dofs], theta1, backend=backend,
+                           workspace=ws)
         t = st.gen_force @ rot[mesh.dofs]
         kt = rot[mesh.dofs] @ st.K @ rot[mesh.dofs]
         if kt <= 0:
@@ -437,8 +449,8 @@ def _rigid_mesh_load(model: Model, theta1: float, backend: str, base=None):
                           f"{theta1:.6f} rad (rotation {delta:.3e} rad): do the gears mesh at "
                           "this centre distance?")
     f = np.zeros(model.n_dof)
-    f[mesh.dofs] = mesh.evaluate((base + delta * rot)[mesh.dofs], theta1,
-                                 backend=backend).gen_force
+    f[mesh.dofs] = mesh.evaluate((base + delta * rot)[mesh.dofs], theta1, backend=backend,
+                                 workspace=ws).gen_force
     return f, delta * rot
 
 
@@ -500,27 +512,35 @@ def _keep_inside(model, shaft, R, r, dr):
 # ------------------------------------------------------------------ driver
 
 def solve_static(model: Model, speed_rpm: float, *, n_positions: int = 24,
-                 backend: str = "numpy") -> StaticResult:
+                 backend: str = "numpy", workspace=None) -> StaticResult:
     """Rigid-body position, static deformed shape and quasi-static TE at ``speed_rpm``.
 
     ``n_positions`` pinion positions over one mesh period give the transmission
-    error and mesh stiffness curves.
+    error and mesh stiffness curves. ``workspace``: the buffers of the mesh
+    evaluations (:func:`tgear.elements.mesh.mesh_workspaces` of ``model.mesh`` and
+    ``backend``) for a caller that solves several speeds; None: made for this
+    solution (~0.3 ms with the kernels).
     """
     if not (np.isfinite(speed_rpm) and speed_rpm > 0):
         from tgear.config import ConfigError
         raise ConfigError(f"speed_rpm = {speed_rpm!r}: must be a finite number > 0")
     omega1 = speed_rpm * 2 * np.pi / 60
     F_ext = static_loads(model)
-    f_mesh, rot = _rigid_mesh_load(model, 0.0, backend)
+    ws = mesh_workspaces(model.mesh, backend) if workspace is None else workspace
+    f_mesh, rot = _rigid_mesh_load(model, 0.0, backend, workspace=ws)
     X_R, tilts = _rigid_body_position(model, omega1, F_ext, f_mesh, backend)
-    U, st0, F, J, it = static_state(model, omega1, 0.0, X_R + rot, F_ext, backend=backend)
+    U, st0, F, J, it = static_state(model, omega1, 0.0, X_R + rot, F_ext, backend=backend,
+                                    workspace=ws)
     theta = np.arange(n_positions) * model.mesh.mesh_angle / n_positions
 
     def curves():
         # from the state at θ1 = 0, with its converged tangent as the Woodbury base
+        # (buffers of their own: the curves are solved at their first read)
+        cws = mesh_workspaces(model.mesh, backend)
         newton = _NewtonMatrix(model, np.setdiff1d(np.arange(model.n_dof), [brake_dof(model)]))
-        newton.set_base(_assemble(model, U, 0.0, omega1, F_ext, backend)[1])
-        Ui, st = static_states(model, omega1, theta, U, F_ext, backend=backend, newton=newton)
+        newton.set_base(_assemble(model, U, 0.0, omega1, F_ext, backend, cws)[1])
+        Ui, st = static_states(model, omega1, theta, U, F_ext, backend=backend, newton=newton,
+                               workspace=cws)
         te = np.array([transmission_error(model, u) for u in Ui])
         return te, np.asarray(st.total_force, float), np.asarray(st.mesh_stiffness, float)
     omegas = _journal_speeds(model, omega1)

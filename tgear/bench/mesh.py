@@ -4,8 +4,10 @@
 with n_slices chosen so that n_points ≈ size, and times one evaluation (Δ, f,
 F_mesh, Σ f V and K_M included) with each backend: medians over repeats after
 a warm-up, the first Taichi call (compilation, or loading from Taichi's
-offline cache) reported apart. Also timed: the kernel forced serial and forced
-parallel (the crossover sets ``tgear.kernels.mesh.PARALLEL_POINTS``), the
+offline cache) reported apart. The kernel runs on workspaces kept across the
+repeats, as a solver keeps them. Also timed: the kernel forced serial and forced
+parallel (``MeshWorkspace(serial=)``; the crossover sets
+``tgear.kernels.mesh.PARALLEL_POINTS``), the
 kernel without K_M followed by the twin's BLAS assembly from per-slice weights
 (the alternative assembly), and a batch of 16 states in one launch.
 
@@ -74,25 +76,24 @@ def bench_mesh(sizes=(1e2, 1e3, 1e4, 1e5)) -> dict:
     for size in sizes:
         mesh = _mesh_of_size(int(size))
         q, th = _state(mesh)
+        ws = km.MeshWorkspaces(mesh)     # the buffers a solver would keep
+
+        def taichi(q=q, th=th, need_K=True, workspace=ws):
+            return km.mesh_contact(mesh, q, th, need_K, workspace=workspace)
         t0 = time.perf_counter()
-        km.mesh_contact(mesh, q, th)
+        taichi()
         first = time.perf_counter() - t0
         row = {"points": mesh.n_points, "slices": mesh.n_slices, "mesh_dofs": mesh.n_dofs,
                "first_taichi_call_s": first,
-               "taichi_s": _median_time(lambda: km.mesh_contact(mesh, q, th)),
+               "taichi_s": _median_time(taichi),
                "numpy_s": _median_time(lambda: twin(mesh, q, th), min_reps=3)}
-        saved = km.PARALLEL_POINTS
-        try:
-            km.PARALLEL_POINTS = 1 << 62
-            row["taichi_serial_s"] = _median_time(lambda: km.mesh_contact(mesh, q, th))
-            km.PARALLEL_POINTS = 0
-            row["taichi_parallel_s"] = _median_time(lambda: km.mesh_contact(mesh, q, th))
-        finally:
-            km.PARALLEL_POINTS = saved
+        for name, serial in (("taichi_serial_s", True), ("taichi_parallel_s", False)):
+            forced = km.MeshWorkspace(mesh, True, 1, serial=serial)
+            row[name] = _median_time(lambda: taichi(workspace=forced))
         row["taichi_noK_plus_blas_s"] = _median_time(
-            lambda: _blas_assembly(mesh, km.mesh_contact(mesh, q, th, False), th), min_reps=3)
+            lambda: _blas_assembly(mesh, taichi(need_K=False), th), min_reps=3)
         qb, tb = _state(mesh, 16)
-        row["taichi_batch16_s"] = _median_time(lambda: km.mesh_contact(mesh, qb, tb))
+        row["taichi_batch16_s"] = _median_time(lambda: taichi(qb, tb))
         row["numpy_batch16_s"] = _median_time(lambda: twin(mesh, qb, tb), min_reps=3)
         row["speedup"] = row["numpy_s"] / row["taichi_s"]
         rows.append(row)

@@ -56,7 +56,8 @@ from tgear.elements.modifications import SHAPE_EXPONENT, lead_modification, pitc
 from tgear.elements.tooth_stiffness import iso_bands, iso_line_load, k_len_table
 
 __all__ = ["GearMesh", "MeshState", "HalfMesh", "ContactSolution", "QuasiStaticTE",
-           "build_mesh", "runout_coefficients", "solve_contact", "quasi_static_te", "BACKENDS", "half_meshes"]
+           "build_mesh", "runout_coefficients", "solve_contact", "quasi_static_te", "BACKENDS", "half_meshes",
+           "mesh_workspaces"]
 
 BACKENDS = ("numpy", "taichi")
 N_TABLE = 1025
@@ -65,6 +66,8 @@ N_TABLE = 1025
 
 #: largest table of per-slice outer products kept for the tangent (values: 16 MB)
 SLICE_PRODUCTS_MAX = 2_000_000
+#: singular values of [A; B] below this fraction of the largest leave the tangent basis
+TANGENT_RTOL = 1e-12
 
 # --------------------------------------------------------------------------- data
 @dataclass(frozen=True)
@@ -118,7 +121,23 @@ class GearMesh:
     pinion_rotation: np.ndarray = field(default=None, repr=False)
     runout: tuple = (0.0, 0.0, 0.0, 0.0)
     k_bands: tuple = ()
-    _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        """The derived data, computed once here from the fields (the mesh is
+        immutable; ``dataclasses.replace`` makes a new mesh and computes it again):
+        the spur flag, the tangent basis (:meth:`tangent_basis`), where it fits the
+        table of per-slice outer products (:meth:`_slice_products`), and the mean
+        stiffness (:meth:`mean_stiffness`). Their arrays are read-only. About 1 ms
+        for the paper's meshes (an SVD of the 2 n_s × n_m matrix [A; B], n_s r²
+        products, one integral over the path)."""
+        spur = not np.any(self.B)
+        basis = _tangent_basis(self.A, self.B)
+        _, At, Bt = basis
+        fits = (1 if spur else 3) * len(At) * At.shape[1] ** 2 <= SLICE_PRODUCTS_MAX
+        products = _frozen(_slice_products(At, Bt, spur)) if fits else None
+        for name, value in (("_spur", spur), ("_basis", basis), ("_products", products),
+                            ("_mean_stiffness", float(self.mean_slice_sums()[0].sum()))):
+            object.__setattr__(self, name, value)
 
     # ----- sizes and scalars
     @property
@@ -192,26 +211,20 @@ class GearMesh:
 
     @property
     def spur(self) -> bool:
-        """True when Δ does not depend on ξ (B = 0: spur, no lead term). Cached."""
-        spur = self._cache.get("spur")
-        if spur is None:
-            spur = self._cache["spur"] = not np.any(self.B)
-        return spur
+        """True when Δ does not depend on ξ (B = 0: spur, no lead term)."""
+        return self._spur
 
-    def tangent_basis(self, rtol: float = 1e-12):
+    def tangent_basis(self, rtol: float = TANGENT_RTOL):
         """(Q, A Q, B Q): an orthonormal basis Q (n_m, r) of the row space of [A; B].
 
         Δ_kj = a_j·q + ξ_kj b_j·q − e_kj, so the mesh tangent
         K_M = Σ_active k (a_j + ξ b_j)(a_j + ξ b_j)ᵀ has its range in span Q:
         K_M = Q D Qᵀ with the r × r matrix D of :meth:`reduced_tangent`
-        (r = 19 of n_m = 60 for the paper's spur mesh). Cached."""
-        cached = self._cache.get("tangent_basis")
-        if cached is None:
-            W = np.vstack([self.A, self.B])
-            _, sv, vt = np.linalg.svd(W, full_matrices=False)
-            Q = vt[sv > rtol * sv[0]].T
-            cached = self._cache["tangent_basis"] = (Q, self.A @ Q, self.B @ Q)
-        return cached
+        (r = 19 of n_m = 60 for the paper's spur mesh). Computed at construction
+        for the default ``rtol`` (read-only arrays), at each call for another."""
+        if rtol == TANGENT_RTOL:
+            return self._basis
+        return _tangent_basis(self.A, self.B, rtol)
 
     def reduced_tangent(self, stiffness, active, xi=None) -> np.ndarray:
         """D (…, r, r) with K_M = Q D Qᵀ (:meth:`tangent_basis`) from the point
@@ -260,26 +273,16 @@ class GearMesh:
     def slice_table_fits(self) -> bool:
         """The per-slice outer-product table (:meth:`_slice_products`) has at most
         ``SLICE_PRODUCTS_MAX`` values (n_s r² spur, 3 n_s r² helical)."""
-        _, At, _ = self.tangent_basis()
-        r = At.shape[1]
-        return (1 if self.spur else 3) * len(At) * r * r <= SLICE_PRODUCTS_MAX
+        return self._products is not None
 
     def _slice_products(self) -> np.ndarray:
         """(n_s, r²) rows ã_j ã_jᵀ (spur), or (3 n_s, r²) rows ã_j ã_jᵀ,
-        ã_j b̃_jᵀ + b̃_j ã_jᵀ, b̃_j b̃_jᵀ (helical), flattened. Cached."""
-        W = self._cache.get("slice_products")
-        if W is None:
-            _, At, Bt = self.tangent_basis()
-            aa = np.einsum("ji,jk->jik", At, At).reshape(len(At), -1)
-            if self.spur:
-                W = aa
-            else:
-                ab = np.einsum("ji,jk->jik", At, Bt)
-                ab = (ab + np.swapaxes(ab, 1, 2)).reshape(len(At), -1)
-                bb = np.einsum("ji,jk->jik", Bt, Bt).reshape(len(At), -1)
-                W = np.vstack([aa, ab, bb])
-            W = self._cache["slice_products"] = np.ascontiguousarray(W)
-        return W
+        ã_j b̃_jᵀ + b̃_j ã_jᵀ, b̃_j b̃_jᵀ (helical), flattened (read-only, computed
+        at construction where :attr:`slice_table_fits`; else computed here)."""
+        if self._products is not None:
+            return self._products
+        _, At, Bt = self._basis
+        return _slice_products(At, Bt, self._spur)
 
     def k_len(self, xi) -> np.ndarray:
         """Stiffness per unit contact length k_len(ξ) (N/m²): the bands of a banded
@@ -341,12 +344,9 @@ class GearMesh:
     def mean_stiffness(self, n_gauss: int | None = None) -> float:
         """Mean of :meth:`stiffness_curve` over one mesh period (N/m), exact:
         Σ_j S̄0_j of :meth:`mean_slice_sums` with every zone point counted.
-        Computed once (the mesh is immutable). ``n_gauss`` is accepted and ignored
-        (the integration is exact)."""
-        key = "mean_stiffness"
-        if key not in self._cache:
-            self._cache[key] = float(self.mean_slice_sums()[0].sum())
-        return self._cache[key]
+        Computed at construction. ``n_gauss`` is accepted and ignored (the
+        integration is exact)."""
+        return self._mean_stiffness
 
     def mean_slice_sums(self, q=None, theta1: float = 0.0) -> np.ndarray:
         """S̄ (3, n_s): the slice sums S_p,j = Σ_k k_kj ξ_kj^p (:meth:`slice_sums`)
@@ -374,7 +374,10 @@ class GearMesh:
                 if c > 0 and l > 0 and self.xi_A < x < self.xi_E]
         cuts += [x for x in self.k_bands[:2] if self.xi_A < x < self.xi_E]
         nodes = np.unique(np.concatenate([grid, cuts]))
-        lo = np.broadcast_to(nodes[:-1], (self.n_slices, len(nodes) - 1))
+        # without q every slice integrates over the same intervals: one row, scaled
+        # by each slice's weight below
+        rows = 1 if q is None else self.n_slices
+        lo = np.broadcast_to(nodes[:-1], (rows, len(nodes) - 1))
         hi = np.broadcast_to(nodes[1:], lo.shape)
         if q is not None:
             lo, hi = self._active_parts(np.asarray(q, float), lo, hi,
@@ -420,19 +423,21 @@ class GearMesh:
 
     # ----- evaluation
     def evaluate(self, q, theta1, backend: str = "numpy", x_R=None,
-                 need_K: bool = True) -> MeshState:
+                 need_K: bool = True, workspace=None) -> MeshState:
         """Approaches, contact forces, F_mesh, Σ f V and K_M at displacement q, angle θ1.
 
         q: (n_m,) mesh-DOF vector, (n_dof,) global vector (taken at ``dofs``),
         or a batch (B, n_m) with θ1 (B,). x_R: optional rigid-body displacement
         (same forms), added to q: δe_R = −Vᵀ X_R (mounting errors). Returns a
         :class:`MeshState` (batch dimension dropped for a single q and θ1).
+        ``workspace``: the caller's work buffers of the backend for repeated
+        evaluations (:func:`mesh_workspaces`); None: fresh ones for this call.
         """
         q2, theta, single = self._batch(q, theta1)
         if x_R is not None:
             xr, _, _ = self._batch(x_R, theta[:1] if single else theta)
             q2 = q2 + xr
-        state = _backend(backend)(self, q2, theta, need_K)
+        state = _backend(backend)(self, q2, theta, need_K, workspace=workspace)
         return state.squeeze() if single else state
 
     def _batch(self, q, theta1):
@@ -459,6 +464,45 @@ class GearMesh:
         """(ξ, η) of every point (…, n_k, n_s) for contact-pattern plots (m)."""
         xi = self.xi(theta1)
         return xi, np.broadcast_to(self.eta, xi.shape)
+
+
+def _tangent_basis(A, B, rtol: float = TANGENT_RTOL) -> tuple:
+    """(Q, A Q, B Q) of :meth:`GearMesh.tangent_basis`, read-only: Q from the right
+    singular vectors of [A; B] whose singular values exceed ``rtol`` times the largest."""
+    _, sv, vt = np.linalg.svd(np.vstack([A, B]), full_matrices=False)
+    Q = vt[sv > rtol * sv[0]].T
+    return tuple(_frozen(x) for x in (Q, A @ Q, B @ Q))
+
+
+def _slice_products(At, Bt, spur: bool) -> np.ndarray:
+    """The per-slice outer products of :meth:`GearMesh._slice_products` from
+    Ã = A Q, B̃ = B Q (C-contiguous)."""
+    aa = np.einsum("ji,jk->jik", At, At).reshape(len(At), -1)
+    if spur:
+        return np.ascontiguousarray(aa)
+    ab = np.einsum("ji,jk->jik", At, Bt)
+    ab = (ab + np.swapaxes(ab, 1, 2)).reshape(len(At), -1)
+    bb = np.einsum("ji,jk->jik", Bt, Bt).reshape(len(At), -1)
+    return np.ascontiguousarray(np.vstack([aa, ab, bb]))
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    """``a``, made read-only (derived data of an immutable mesh)."""
+    a.setflags(write=False)
+    return a
+
+
+def mesh_workspaces(mesh: GearMesh, backend: str):
+    """Work buffers for repeated :meth:`GearMesh.evaluate` calls of ``mesh`` on
+    ``backend``, owned by the caller (a solver keeps them for its iterations and
+    passes them as ``workspace=``): the kernel's
+    :class:`tgear.kernels.mesh.MeshWorkspaces`; None for the NumPy twin, which
+    needs none."""
+    if backend == "taichi":
+        from tgear.kernels.mesh import MeshWorkspaces
+        return MeshWorkspaces(mesh)
+    _backend(backend)          # the name is checked
+    return None
 
 
 def _backend(name: str):
@@ -795,7 +839,8 @@ class ContactSolution:
 
 
 def solve_contact(mesh: GearMesh, theta1, stiffness, load, y0=None, *, basis=None,
-                  x_R=None, backend: str = "numpy", max_iter: int = 50) -> ContactSolution:
+                  x_R=None, backend: str = "numpy", max_iter: int = 50,
+                  workspace=None) -> ContactSolution:
     """Unilateral normal contact for a given load (docs/architecture.md §4), batched over θ1.
 
     Solves Bᵀ(K q + Σ f V − load) = 0 for q = basis y (basis (n_m, r), default
@@ -806,6 +851,8 @@ def solve_contact(mesh: GearMesh, theta1, stiffness, load, y0=None, *, basis=Non
     leave, points with Δ > 0 enter; repeat until the set is stable (then the
     piecewise-linear equations hold exactly). A set seen two iterations ago
     (a cycle) triggers a half step. y0: the start (B, r) (default 0).
+    ``workspace``: the backend's work buffers (:func:`mesh_workspaces`; None:
+    made here for the iterations).
     """
     theta = np.atleast_1d(np.asarray(theta1, dtype=float))
     nb = len(theta)
@@ -817,7 +864,8 @@ def solve_contact(mesh: GearMesh, theta1, stiffness, load, y0=None, *, basis=Non
     y = np.zeros((nb, T.shape[1])) if y0 is None else np.array(y0, dtype=float).reshape(nb, -1)
     KT = np.einsum("bij,jr->bir", K, T)
     history = []
-    state = mesh.evaluate(y @ T.T, theta, backend, x_R=x_R)
+    ws = mesh_workspaces(mesh, backend) if workspace is None else workspace
+    state = mesh.evaluate(y @ T.T, theta, backend, x_R=x_R, workspace=ws)
     for it in range(1, max_iter + 1):
         J = np.einsum("ir,bij,js->brs", T, K + state.K, T)
         r = np.einsum("ir,bi->br", T, np.einsum("bir,br->bi", KT, y) + state.gen_force - f)
@@ -830,7 +878,7 @@ def solve_contact(mesh: GearMesh, theta1, stiffness, load, y0=None, *, basis=Non
             step[cycle] *= 0.5
         history.append(active)
         y = y - step
-        state = mesh.evaluate(y @ T.T, theta, backend, x_R=x_R)
+        state = mesh.evaluate(y @ T.T, theta, backend, x_R=x_R, workspace=ws)
         done = np.all(state.active == active, axis=(1, 2)) & ~cycle   # full step, same set
         if np.all(done):
             return ContactSolution(y @ T.T, y, state, it, done)

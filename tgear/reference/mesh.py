@@ -26,8 +26,11 @@ from tgear.elements.modifications import tip_relief
 __all__ = ["mesh_contact", "MeshWorkspace"]
 
 
-def mesh_contact(mesh, q, theta1, need_K: bool = True) -> MeshState:
-    """Evaluate the mesh of ``mesh`` (a :class:`tgear.elements.mesh.GearMesh`) at q (B, n_m), θ1 (B,)."""
+def mesh_contact(mesh, q, theta1, need_K: bool = True, workspace=None) -> MeshState:
+    """Evaluate the mesh of ``mesh`` (a :class:`tgear.elements.mesh.GearMesh`) at q (B, n_m), θ1 (B,).
+
+    ``workspace`` is accepted for the kernel's signature and ignored (fresh arrays
+    each call)."""
     q = np.atleast_2d(np.asarray(q, dtype=float))
     theta = np.atleast_1d(np.asarray(theta1, dtype=float))
     xi, n0 = _positions(mesh, theta)
