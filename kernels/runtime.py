@@ -29,8 +29,8 @@ this project's machines (docs/architecture.md §7):
   AST nodes of tgear's kernels it formats a source excerpt for error messages
   with :class:`textwrap.TextWrapper`: 0.5–0.6 s of a 3.4 s start-up, for 2 200
   distinct lines. :func:`ensure_taichi` gives Taichi's AST module a wrapper that
-  remembers each line's wrapping (:class:`_RememberingTextWrapper`); the messages
-  are unchanged.
+  remembers each line's wrapping (:func:`_remember_source_excerpts`, on Taichi
+  1.7 only); the messages are unchanged.
 """
 
 from __future__ import annotations
@@ -122,15 +122,46 @@ class _RememberingTextWrapper(textwrap.TextWrapper):
         return super().wrap(text)
 
 
-def _remember_source_excerpts():
-    """Give Taichi's AST transformer :class:`_RememberingTextWrapper` (module
-    docstring); a Taichi without that module attribute is left as it is."""
+#: the Taichi release (major, minor) whose private AST module
+#: :func:`_remember_source_excerpts` was written for and tested with
+EXCERPT_PATCH_TAICHI = (1, 7)
+
+
+def _remember_source_excerpts(ti) -> bool:
+    """Make Taichi's AST transformer wrap source excerpts with
+    :class:`_RememberingTextWrapper` instead of :class:`textwrap.TextWrapper`;
+    True when it does.
+
+    Why: Taichi 1.7 re-parses every kernel in every process and, for each AST
+    node, wraps its source line and caret line for a possible error message,
+    making a new ``TextWrapper`` per node: 0.5–0.6 s of tgear's 3.4 s start-up
+    went there, for 2 200 distinct lines (module docstring). Remembering each
+    line's wrapping removes that time; the messages stay the same
+    (tests/test_runtime.py).
+
+    How: the module attribute ``TextWrapper`` of Taichi's private module
+    ``taichi.lang.ast.ast_transformer_utils`` is replaced, the only change to
+    Taichi. Only on Taichi ``EXCERPT_PATCH_TAICHI`` and only where that attribute
+    is still :class:`textwrap.TextWrapper`: on another version, or without the
+    module or the attribute, Taichi is left unpatched (start-up ~0.5 s longer,
+    nothing else changes) with a one-line warning."""
     try:
         from taichi.lang.ast import ast_transformer_utils as utils
     except ImportError:
-        return
-    if getattr(utils, "TextWrapper", None) is textwrap.TextWrapper:
+        utils = None
+    current = getattr(utils, "TextWrapper", None)
+    if current is _RememberingTextWrapper:
+        return True
+    version = tuple(getattr(ti, "__version__", ()))[:2]
+    if version == EXCERPT_PATCH_TAICHI and current is textwrap.TextWrapper:
         utils.TextWrapper = _RememberingTextWrapper
+        return True
+    found = "no ast_transformer_utils.TextWrapper" if current is None else f"its {current!r}"
+    warnings.warn(f"tgear: Taichi {'.'.join(map(str, version)) or '?'} ({found}): source excerpts "
+                  f"not remembered (written for Taichi {EXCERPT_PATCH_TAICHI[0]}."
+                  f"{EXCERPT_PATCH_TAICHI[1]}); kernels compile ~0.5 s slower",
+                  RuntimeWarning, stacklevel=2)
+    return False
 
 
 def _already_initialised(ti) -> bool:
@@ -166,7 +197,7 @@ def ensure_taichi(num_threads: int | None = None):
                 "processes with the 'spawn' method (multiprocessing.get_context('spawn'))."
             )
         ti = _import_taichi()
-        _remember_source_excerpts()
+        _remember_source_excerpts(ti)
         if _already_initialised(ti):
             fp = ti.lang.impl.get_runtime().default_fp
             if fp != ti.f64:

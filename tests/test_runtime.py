@@ -199,6 +199,31 @@ def test_remembering_text_wrapper_wraps_as_textwrap():
         width=20, initial_indent="> ").wrap("some words " * 5)
 
 
+@pytest.mark.parametrize("change", ["version", "attribute"])
+def test_excerpt_patch_falls_back_to_plain_taichi(monkeypatch, change):
+    """On another Taichi release, or without the private attribute, Taichi's AST
+    module is left as it is and one warning says so; on Taichi 1.7 with
+    textwrap's wrapper the remembering one is installed (and kept when asked again)."""
+    import taichi as ti
+    from taichi.lang.ast import ast_transformer_utils as utils
+    from tgear.kernels import runtime
+    monkeypatch.setattr(utils, "TextWrapper", textwrap.TextWrapper)
+    monkeypatch.setattr(ti, "__version__", runtime.EXCERPT_PATCH_TAICHI + (0,))
+    assert runtime._remember_source_excerpts(ti)
+    assert utils.TextWrapper is runtime._RememberingTextWrapper
+    assert runtime._remember_source_excerpts(ti)           # already there: no warning
+    monkeypatch.setattr(utils, "TextWrapper", textwrap.TextWrapper)
+    if change == "version":
+        monkeypatch.setattr(ti, "__version__", (1, 8, 0))
+    else:
+        monkeypatch.delattr(utils, "TextWrapper")
+    with pytest.warns(RuntimeWarning, match="source excerpts not remembered") as caught:
+        assert not runtime._remember_source_excerpts(ti)
+    assert len(caught) == 1 and "\n" not in str(caught[0].message)
+    assert getattr(utils, "TextWrapper", None) is (textwrap.TextWrapper if change == "version"
+                                                   else None)
+
+
 def test_taichi_compile_errors_keep_their_source_excerpt(tmp_path):
     """With the remembering wrapper installed (ensure_taichi), a kernel's compile
     error shows the same file, line, source line and carets as with textwrap's."""
