@@ -22,7 +22,7 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 SYSTEM_FILES = {"test_browser.py", "test_notebooks.py", "test_distributed.py", "test_soak.py",
                 "test_bench.py", "test_paper.py"}
 INTEGRATION_FILES = {
-    "test_batch.py", "test_cli.py", "test_cli_iso.py", "test_continuation.py",
+    "test_batch.py", "test_blas_threads.py", "test_cli.py", "test_cli_iso.py", "test_continuation.py",
     "test_dashboard.py", "test_debug_mode.py", "test_determinism.py", "test_dynamics.py",
     "test_finite_integration.py", "test_march.py", "test_periodic.py", "test_plots.py",
     "test_plots_linear.py", "test_reduced_dynamics.py", "test_reference_runs.py", "test_results.py",

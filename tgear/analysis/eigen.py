@@ -11,6 +11,8 @@ modal analysis and the time integration's damping (docs/architecture.md §6).
   φᵀ K_M φ / φᵀ K φ;
 * :func:`tooth_critical_speeds` — pinion speeds Ω1 = ω_k / (n Z1) of the modes
   with a large mesh energy share (n = 1, 2, 3: mesh harmonics).
+
+The dense ones run BLAS on one thread (:mod:`tgear.analysis.blas`).
 """
 
 from __future__ import annotations
@@ -18,10 +20,13 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 
+from tgear.analysis.blas import one_blas_thread
+
 __all__ = ["undamped_modes", "check_damping_ratio", "modal_damping_matrix", "complex_modes",
            "mesh_energy_share", "tooth_critical_speeds"]
 
 
+@one_blas_thread()
 def undamped_modes(M, K, rigid_tol_hz: float = 1e-2):
     """Frequencies (Hz, ascending) and mass-normalised shapes (n, n) of K φ = ω² M φ.
 
@@ -42,6 +47,7 @@ def check_damping_ratio(zeta) -> float:
     return float(zeta)
 
 
+@one_blas_thread()
 def modal_damping_matrix(M, K, zeta: float, rigid_tol_hz: float = 1e-2):
     """C = M Φ diag(2 ζ ω_k) Φᵀ M over the flexible modes (Φᵀ M Φ = I); M dense
     or sparse, ζ ≥ 0.
@@ -65,6 +71,7 @@ def modal_damping_matrix(M, K, zeta: float, rigid_tol_hz: float = 1e-2):
     return np.triu(C) + np.triu(C, 1).T
 
 
+@one_blas_thread()
 def complex_modes(M, C, K):
     """Eigenvalues λ (sorted by frequency, one per conjugate pair with Im λ ≥ 0)
     and the right eigenvectors (displacement part) of M ẍ + C ẋ + K x = 0.
@@ -85,6 +92,7 @@ def complex_modes(M, C, K):
     return np.abs(lam.imag) / (2 * np.pi), zeta, lam, vec
 
 
+@one_blas_thread()
 def mesh_energy_share(shapes, K_mesh, K_total) -> np.ndarray:
     """φᴴ K_M φ / φᴴ K φ for each column φ (real parts; complex shapes allowed;
     0 for modes with no strain energy)."""

@@ -6,6 +6,8 @@ live in :mod:`tgear.analysis.eigen` and are re-exported here.
 
 The model-level entry point :func:`modal` linearises the model at its static
 solution for a speed (mean mesh stiffness, bearing K_b, C_b, gyroscopic terms).
+It and :func:`campbell`, :func:`stability_threshold` run BLAS on one thread
+(:mod:`tgear.analysis.blas`: the dense eigen-problems are ~10× slower on two).
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tgear.analysis.blas import one_blas_thread
 from tgear.analysis.eigen import (_dense, check_damping_ratio, complex_modes, mesh_energy_share,  # noqa: F401
                     modal_damping_matrix, tooth_critical_speeds, undamped_modes)
 
@@ -52,6 +55,7 @@ class ModalResult:
         return np.array([r[0] for r in self.critical_speeds])
 
 
+@one_blas_thread()
 def modal(model, speed_rpm: float, *, zeta=None, share_threshold: float = 0.1,
           stability_range_rpm=None, static=None) -> ModalResult:
     """Modal analysis of ``model`` linearised at its static solution at ``speed_rpm``."""
@@ -72,6 +76,7 @@ def modal(model, speed_rpm: float, *, zeta=None, share_threshold: float = 0.1,
     return ModalResult(speed_rpm, f, phi, share, fd, zd, lam, dshare, crit, thr)
 
 
+@one_blas_thread()
 def campbell(model, speeds_rpm, *, zeta=None, n_modes: int = 20):
     """Damped frequencies and damping ratios over speed: (speeds, freqs (n_s, n_modes), zetas)."""
     from tgear.analysis.linearise import linear_system
@@ -86,6 +91,7 @@ def campbell(model, speeds_rpm, *, zeta=None, n_modes: int = 20):
     return np.asarray(speeds_rpm, float), np.array(F), np.array(Z)
 
 
+@one_blas_thread()
 def stability_threshold(model, speeds_rpm, *, zeta=None, tol_rpm: float = 1.0):
     """Lowest pinion speed (rpm) at which a complex eigenvalue of the linearised
     system crosses to a positive real part (oil whirl / whip onset), found on the

@@ -52,6 +52,8 @@ import numpy as np
 import scipy.linalg as sla
 from scipy.linalg.lapack import dpocon
 
+from tgear.analysis.blas import one_blas_thread
+
 __all__ = ["Reduction", "craig_bampton", "RCOND_MIN", "LOAD_RTOL"]
 
 # K_ii with a reciprocal condition number (1-norm) below this is taken as singular:
@@ -175,6 +177,7 @@ class Reduction:
         return sla.qr(self.basis[self._interior, self.n_retained:], mode="economic")
 
 
+@one_blas_thread()
 def craig_bampton(M, K, retained, *, cutoff_hz=None, n_modes=None, load_vectors=()) -> Reduction:
     """Craig–Bampton basis of (M, K) keeping ``retained`` as physical DOFs.
 

@@ -29,6 +29,7 @@ from functools import cached_property
 
 import numpy as np
 
+from tgear.analysis.blas import one_blas_thread
 from tgear.elements.mesh import mesh_workspaces
 from tgear.model.loads import brake_dof, rigid_modes, static_loads
 from tgear.model.assembly import Model
@@ -261,6 +262,7 @@ class _NewtonMatrix:
         return w - c @ self.Z.T
 
 
+@one_blas_thread()
 def static_state(model: Model, omega1: float, theta1: float, U0, F_ext, *, backend="numpy",
                  tol=1e-12, max_iter=60, newton=None, workspace=None):
     """Newton-Raphson with the contact active set on the full model at one angle.
@@ -313,6 +315,7 @@ def static_state(model: Model, omega1: float, theta1: float, U0, F_ext, *, backe
                       + (f"; the teeth came apart {reseats} times" if reseats else ""))
 
 
+@one_blas_thread()
 def static_states(model: Model, omega1: float, theta1, U0, F_ext, *, backend="numpy",
                   tol=1e-12, max_iter=60, newton=None, workspace=None):
     """The static states at the pinion angles ``theta1`` (m,), by Newton in lock
@@ -511,12 +514,14 @@ def _keep_inside(model, shaft, R, r, dr):
 
 # ------------------------------------------------------------------ driver
 
+@one_blas_thread()
 def solve_static(model: Model, speed_rpm: float, *, n_positions: int = 24,
                  backend: str = "numpy", workspace=None) -> StaticResult:
     """Rigid-body position, static deformed shape and quasi-static TE at ``speed_rpm``.
 
     ``n_positions`` pinion positions over one mesh period give the transmission
-    error and mesh stiffness curves. ``workspace``: the buffers of the mesh
+    error and mesh stiffness curves. BLAS runs on one thread inside
+    (:mod:`tgear.analysis.blas`), the curves' solution too. ``workspace``: the buffers of the mesh
     evaluations (:func:`tgear.elements.mesh.mesh_workspaces` of ``model.mesh`` and
     ``backend``) for a caller that solves several speeds; None: made for this
     solution (~0.3 ms with the kernels).
@@ -533,6 +538,7 @@ def solve_static(model: Model, speed_rpm: float, *, n_positions: int = 24,
                                     workspace=ws)
     theta = np.arange(n_positions) * model.mesh.mesh_angle / n_positions
 
+    @one_blas_thread()
     def curves():
         # from the state at θ1 = 0, with its converged tangent as the Woodbury base
         # (buffers of their own: the curves are solved at their first read)
