@@ -12,7 +12,7 @@ import math
 import pytest
 
 from tgear.app import cli
-from tgear.bench.suite import SECTIONS, evaluate_targets
+from tgear.bench.suite import BREAKDOWN_PARTS, SECTIONS, evaluate_targets
 
 
 def positive(x):
@@ -104,9 +104,14 @@ def test_step_sweep_profile(bench):
                - sw["variants"]["batch_reduced"]["max_rel_diff_R"]) < 1e-8
     p = result["profile"]
     assert p["top"] and all(e["ncalls"] > 0 and e["tottime_s"] >= 0 for e in p["top"])
-    assert positive(p["us_per_step_unprofiled"]) and positive(p["budget_estimate_us_per_step"])
+    assert positive(p["us_per_step_unprofiled"]) and p["newton_iterations_per_step"] >= 1
     assert sum(p["layers_us_per_step"].values()) == pytest.approx(p["us_per_step_profiled"])
-    assert all(positive(v) for v in p["budget_us"].values())
+    # the step's parts from the profile of the public call: today's solver shows them all
+    b = p["breakdown_us_per_step"]
+    assert set(b) == set(BREAKDOWN_PARTS) | {"total"} and p["breakdown_missing"] == []
+    assert b["total"] == pytest.approx(p["us_per_step_profiled"])
+    assert all(b[k] >= 0 for k in BREAKDOWN_PARTS[:-1]) and positive(b["driver_and_matvecs"])
+    assert p["calls_per_step"]["forces"] >= 1 and positive(p["calls_per_step"]["forces_launch"])
     st = result["startup"]
     for run in (st["first_run"], st["warm_median"]):
         assert positive(run["ready_s"])
@@ -172,3 +177,19 @@ def test_step_drops_compiled_steps_that_stop(monkeypatch):
     assert "compiled_us_per_step" not in row and "compiled_speedup" not in row
     assert row["taichi_us_per_step"] == pytest.approx(1.0)
     assert calls["compiled"] == 2
+
+
+def test_profile_parts_tolerate_renamed_functions():
+    """The step's parts are read from cProfile entries by function name; a part whose
+    functions the profile does not show reads None and is listed, nothing fails."""
+    from tgear.bench.suite import _breakdown, _profile_parts
+    stats = {("/x/tgear/dynamics/setup.py", 1, "__call__"): (2, 2, 0.001, 0.004, {}),
+             ("/x/kernels/forces.py", 9, "launch"): (2, 2, 0.001, 0.003, {}),
+             ("/x/tgear/dynamics/integrator.py", 5, "_factorise_v2"): (1, 1, 0.002, 0.002, {})}
+    cum, calls, missing = _profile_parts(stats, steps=2)
+    assert missing == ["tangent", "newton_factorise", "record_transmission_error"]
+    assert cum == pytest.approx({"forces": 2000.0, "forces_launch": 1500.0})
+    assert calls == {"forces": 1.0, "forces_launch": 1.0}
+    b = _breakdown(cum, total=5000.0)
+    assert b["forces_python"] == pytest.approx(500.0) and b["tangent"] is None
+    assert b["driver_and_matvecs"] == pytest.approx(3000.0) and b["total"] == 5000.0

@@ -21,12 +21,20 @@ Sections (``only``):
   (``solver.steady_state``, :mod:`tgear.dynamics.periodic`) at a few speeds of the paper's
   spur model without imbalance (mesh-periodic) and with the pinion's only
   (revolution-periodic): steps before the record, wall time, ΔR, ΔRMS;
-* ``profile`` — where a spur nonlinear Taichi step goes: the cProfile top entries
-  and time per layer, and a budget of the step's parts timed one by one;
+* ``profile`` — where a spur nonlinear Taichi step goes: cProfile of a run through
+  the public entry point, its top entries, own time per layer and the cumulative
+  time of the step's parts (found by their function names, :data:`PROFILE_PARTS`);
 * ``startup`` — a fresh process from the interpreter start to the end of the first
   time step (import, model, static solution, Taichi kernels from the offline
   cache, the step with the forces kernel's first launch), as ``tgear run`` does it:
   the first (possibly cold) and the warm runs.
+
+Only public entry points are timed (``setup_dynamics``, ``run_one_speed`` of
+:mod:`tgear.runs.sweep` with either engine, ``run_dynamics``, ``sweep``, the
+kernels' own functions): nothing of the solver is patched or imported privately,
+so the bench keeps working while the solver's internals change; the step's parts
+come from cProfile. The bench runs BLAS on one thread, as ``simulate`` does
+(:mod:`tgear.analysis.blas`).
 
 Timings are medians over repeats after a warm-up; first calls (Taichi compilation
 or its offline cache, the first run of a set-up) are reported apart. µs per step
@@ -44,8 +52,6 @@ Numbers depend on the machine and its load: no assertion here.
 from __future__ import annotations
 
 import cProfile
-import contextlib
-import dataclasses
 import datetime
 import json
 import os
@@ -57,7 +63,7 @@ import time
 
 import numpy as np
 
-from tgear.bench.timing import per_call_times
+from tgear.analysis.blas import blas_threads, one_blas_thread
 
 __all__ = ["SECTIONS", "run_bench", "bench_step", "bench_sweep", "bench_startup", "profile_step",
            "machine_info", "evaluate_targets", "format_report", "write_json"]
@@ -114,46 +120,11 @@ def machine_info() -> dict:
         "scipy": _version("scipy"),
         "taichi": _version("taichi"),
         "tgear": __version__,
-        "blas_threads": os.environ.get("OPENBLAS_NUM_THREADS"),
+        "blas_threads": blas_threads(),
     }
 
 
 # --------------------------------------------------------------------------- helpers
-
-def _timeit(fn, repeats: int, min_time: float = 0.05) -> float:
-    """Median seconds per call of ``fn`` over ``repeats`` runs after one warm-up call;
-    each run loops so that it lasts about ``min_time``."""
-    t = time.perf_counter()
-    fn()
-    one = max(time.perf_counter() - t, 1e-7)
-    return statistics.median(per_call_times(fn, repeats, max(1, int(min_time / one))))
-
-
-@contextlib.contextmanager
-def _count_newton():
-    """Count Newton iterations of every step run inside the block.
-
-    Swaps ``tgear.dynamics.setup.CondensedNewmark`` for a subclass whose ``step``
-    adds up the iterations of the :class:`~tgear.dynamics.integrator.StepInfo` it
-    returns (``_step`` does not pass it on); restored on exit.
-    """
-    from tgear.dynamics import setup as dynamics
-    base = dynamics.CondensedNewmark
-    counts = {"steps": 0, "iterations": 0}
-
-    class Counting(base):
-        def step(self, *args, **kwargs):
-            out = super().step(*args, **kwargs)
-            counts["steps"] += 1
-            counts["iterations"] += out[-1].iterations
-            return out
-
-    dynamics.CondensedNewmark = Counting
-    try:
-        yield counts
-    finally:
-        dynamics.CondensedNewmark = base
-
 
 def _model(name):
     from tgear.config import load_config
@@ -163,13 +134,16 @@ def _model(name):
 
 def _run_steps(setup, n_steps, engine="python"):
     """Exactly ``n_steps`` recorded steps (no transient) of one speed with the
-    one-speed driver or the compiled steps (``engine``,
-    :func:`tgear.runs.sweep.run_one_speed`); (seconds, traj)."""
+    one-speed driver or the compiled steps (``engine``: the public
+    :func:`tgear.runs.sweep.run_one_speed`, what ``simulate`` runs after its
+    set-up), BLAS on one thread as in ``simulate``; (seconds, traj). The
+    trajectory tells the steps taken and the Newton iterations."""
     from tgear.runs.sweep import run_one_speed
     per_rev = setup.model.gear_pair.z1 * setup.steps_per_mesh
     t = time.perf_counter()
-    traj, used = run_one_speed(setup, engine, record_revolutions=n_steps / per_rev,
-                               max_transient_revolutions=0)
+    with one_blas_thread():
+        traj, used = run_one_speed(setup, engine, record_revolutions=n_steps / per_rev,
+                                   max_transient_revolutions=0)
     if used != engine:   # the compiled steps stopped and the driver reran: not their time
         raise ValueError(f"engine {engine!r} gave {used!r}")
     return time.perf_counter() - t, traj
@@ -195,16 +169,17 @@ def bench_bearing_section(quick: bool = False, repeats: int = 5) -> dict:
     return bench_bearing(sizes, repeats=2 if quick else repeats)
 
 
+@one_blas_thread()
 def bench_step(models=STEP_MODELS, bearing_models=("linear", "nonlinear"),
                backends=("taichi", "numpy", "compiled"), *, speed_rpm=None, n_steps=416,
                n_short=16, repeats=5, steps_per_mesh=None, reduced=REDUCED_STEP) -> dict:
     """µs per full time step of the paper's models, Taichi vs NumPy-twin kernels.
 
     For each model and bearing model, ``setup_dynamics`` once (timed as ``setup_s``:
-    static solution, linearisation, loads; the backend is then swapped with
-    ``dataclasses.replace``); for each backend a first run of
+    static solution, linearisation, loads), then once per backend on that static
+    solution (``setup_dynamics(backend=, static=)``); for each backend a first run of
     ``n_short + n_steps`` steps (``first_run_s``: compilation or the offline cache
-    on the first Taichi use; Newton iterations counted here), then ``repeats``
+    on the first Taichi use; Newton iterations per step from its trajectory), then ``repeats``
     pairs of runs of ``n_short`` and ``n_short + n_steps`` steps: µs per step is
     the median slope (``_min``: the smallest, a guide on a loaded machine),
     ``run_overhead_ms`` the per-run cost left at zero steps. The
@@ -219,7 +194,8 @@ def bench_step(models=STEP_MODELS, bearing_models=("linear", "nonlinear"),
     config's (``solver.steps_per_mesh`` with its time-step bound) unless
     ``steps_per_mesh`` is given. ``reduced``: (model, bearing model, cutoff Hz)
     rows run again on the Craig–Bampton reduced structure
-    (``solver.reduction_cutoff_kHz``); each row's ``structure`` says which.
+    (``solver.reduction_cutoff_kHz``); each row's ``structure`` says which. BLAS
+    runs on one thread.
     """
     from tgear.dynamics.setup import setup_dynamics
     rows = []
@@ -232,15 +208,17 @@ def bench_step(models=STEP_MODELS, bearing_models=("linear", "nonlinear"),
         row = {"model": name, "bearing_model": bm, "speed_rpm": speed,
                "structure": "full" if cutoff is None else f"reduced {cutoff / 1e3:g} kHz",
                "timed_steps": n_steps}
+        kw = dict(bearing_model=bm, steps_per_mesh=steps_per_mesh,
+                  reduction_cutoff_hz=cutoff or 0)
         t = time.perf_counter()
-        base = setup_dynamics(model, speed, bearing_model=bm,
-                              backend="numpy" if backends[0] == "numpy" else "taichi",
-                              steps_per_mesh=steps_per_mesh, reduction_cutoff_hz=cutoff or 0)
+        base = setup_dynamics(model, speed, backend="numpy" if backends[0] == "numpy"
+                              else "taichi", **kw)
         row["setup_s"] = time.perf_counter() - t
         row["steps_per_mesh"] = int(base.steps_per_mesh)
         row["nonlinear_dofs"] = int(len(base.nl_dofs))
         row["dofs"] = int(base.M.shape[0])
-        setups = {be: dataclasses.replace(base, backend="taichi" if be == "compiled" else be)
+        setups = {be: setup_dynamics(model, speed, static=base.static, **kw,
+                                     backend="taichi" if be == "compiled" else be)
                   for be in backends}
 
         def run(be, n):
@@ -256,14 +234,12 @@ def bench_step(models=STEP_MODELS, bearing_models=("linear", "nonlinear"),
                 return None
 
         for be in list(setups):
-            with _count_newton() as counts:
-                done = run(be, n_short + n_steps)
+            done = run(be, n_short + n_steps)
             if done is None:
                 continue
             first, traj = done
-            iters = traj.newton_iterations or counts["iterations"]
             row[f"{be}_first_run_s"] = first
-            row[f"{be}_newton_iterations_per_step"] = iters / max(traj.steps, 1)
+            row[f"{be}_newton_iterations_per_step"] = traj.newton_iterations / max(traj.steps, 1)
         slopes = {be: [] for be in backends}
         shorts = {be: [] for be in backends}
         for _ in range(repeats):  # backends interleaved: a change of load hits both
@@ -302,13 +278,15 @@ t0 = float(sys.argv[1])
 t_py = time.time()
 import tgear, tgear.app.cli   # what `tgear run` imports before it computes
 t_import = time.time()
-from tgear.dynamics.setup import setup_dynamics
+from tgear.analysis.blas import one_blas_thread   # as simulate runs them
+from tgear.dynamics.setup import run_dynamics, setup_dynamics
 model = tgear.build_model(tgear.load_config("paper_spur"))
-setup = setup_dynamics(model, 3000.0, bearing_model="nonlinear")
+with one_blas_thread():
+    setup = setup_dynamics(model, 3000.0, bearing_model="nonlinear")
 t_ready = time.time()
-from tgear.dynamics.setup import run_dynamics
-run_dynamics(setup, record_revolutions=1.0 / (model.gear_pair.z1 * setup.steps_per_mesh),
-             max_transient_revolutions=0)
+with one_blas_thread():
+    run_dynamics(setup, record_revolutions=1.0 / (model.gear_pair.z1 * setup.steps_per_mesh),
+                 max_transient_revolutions=0)
 t_step = time.time()
 print("RESULT", json.dumps({"interpreter_s": t_py - t0, "import_s": t_import - t_py,
                             "model_static_kernels_s": t_ready - t_import,
@@ -460,116 +438,69 @@ def _layer(key) -> str:
     return "other"
 
 
-def _step_budget(setup, repeats) -> dict:
-    """The parts of one step timed one by one at the static state (µs per call)."""
-    from tgear.dynamics.setup import _Forces, _integrator
-    s = setup
-    clearance = min(b.bearing.clearance for b in s.model.bearings)
-    forces = _Forces(s)
-    nm = _integrator(s, s.dt, 1e-7, clearance, forces.basis)
-    U = s.U0.copy()
-    xs, vs = U[s.nl_dofs], np.zeros(len(s.nl_dofs))
-    f, tangent = forces(xs, vs, 0.0)
-    jx, jv = tangent()
-    lin = nm._factorise(jx, jv)
-    rhs = np.random.default_rng(0).standard_normal(nm.n)
-    out = {
-        "forces_call": _timeit(lambda: forces(xs, vs, 1e-4), repeats),
-        "forces_launch": _timeit(forces.ws.launch, repeats),
-        "tangent": _timeit(tangent, repeats),
-        # the Newton matrix: the LU of I_r + G D (Woodbury), Y U D, Y U D_v
-        "newton_factorise": _timeit(lambda: nm._factorise(jx, jv), repeats),
-        "newton_solve": _timeit(lambda: nm._newton_solve(lin, f), repeats),
-        "newton_residual": _timeit(lambda: np.abs(xs - xs + nm.Y @ f).max(), repeats),
-        "linear_solve_and_matvecs": _timeit(lambda: nm._x_lin(s.external_force(1e-4), rhs, rhs),
-                                            repeats),
-        "condensed_update": _timeit(lambda: rhs - nm.Z @ f, repeats),
-        "record": _timeit(lambda: s.transmission_error(U), repeats),
-        "external_force": _timeit(lambda: s.external_force(1e-4), repeats),
-    }
-    return {k: v * 1e6 for k, v in out.items()}
-
-
-@contextlib.contextmanager
-def _instrument():
-    """Accumulate wall time in the parts of a step while the block runs.
-
-    Wraps (then restores) ``_Forces.__call__`` (all nonlinear forces), the
-    launch of the forces kernel or its twin (``ForcesWorkspace.launch``),
-    ``_Forces.tangent`` (the reduced tangents, built when Newton factorises),
-    ``CondensedNewmark._factorise`` (the LU of I_r + G D: Woodbury) and
-    ``DynamicSetup.transmission_error`` (the recording). About 0.5 µs per
-    wrapped call.
-    """
-    from tgear.dynamics import setup as dynamics
-    from tgear.dynamics import integrator
-    from tgear.kernels import forces as kernel_forces
-    from tgear.reference import forces as twin_forces
-    acc = {}
-    patches = [(dynamics._Forces, "__call__", "forces"),
-               (kernel_forces.ForcesWorkspace, "launch", "forces_launch"),
-               (twin_forces.ForcesWorkspace, "launch", "forces_launch"),
-               (dynamics._Forces, "tangent", "tangent"),
-               (integrator.CondensedNewmark, "_factorise", "newton_factorise"),
-               (dynamics.DynamicSetup, "transmission_error", "record_transmission_error")]
-    saved = [(obj, attr, getattr(obj, attr)) for obj, attr, _ in patches]
-
-    def wrap(fn, key):
-        acc[key] = 0.0
-
-        def timed(*args, **kwargs):
-            t = time.perf_counter()
-            try:
-                return fn(*args, **kwargs)
-            finally:
-                acc[key] += time.perf_counter() - t
-        return timed
-
-    try:
-        for (obj, attr, key), (_, _, fn) in zip(patches, saved):
-            setattr(obj, attr, wrap(fn, key))
-        yield acc
-    finally:
-        for obj, attr, fn in saved:
-            setattr(obj, attr, fn)
-
-
+#: the parts of a step in the profile's breakdown: (part, the (path fragment, function
+#: name) pairs of the profile entries whose cumulative times add up to it). The names
+#: are the solver's internal ones: a part whose functions the profile does not show
+#: (renamed) reads None and is listed in ``breakdown_missing``; nothing fails.
+PROFILE_PARTS = (
+    ("forces", (("/dynamics/", "__call__"),)),
+    ("forces_launch", (("kernels/forces.py", "launch"), ("reference/forces.py", "launch"))),
+    ("tangent", (("/dynamics/", "tangent"),)),
+    ("newton_factorise", (("/dynamics/", "_factorise"),)),
+    ("record_transmission_error", (("/dynamics/", "transmission_error"),)),
+)
 BREAKDOWN_PARTS = ("forces_launch", "forces_python", "tangent", "newton_factorise",
                    "record_transmission_error", "driver_and_matvecs")
 
 
-def _breakdown(setup, n_steps) -> dict:
-    """µs per step in each part of a run of ``n_steps`` steps (:func:`_instrument`);
-    ``forces_python`` = forces − the launch, ``driver_and_matvecs`` = the rest (predictors, dense matvecs
-    with the step matrices, Z and Y, Newton bookkeeping, recording buffers)."""
-    with _instrument() as acc:
-        wall, traj = _run_steps(setup, n_steps)
-    out = {k: v / traj.steps * 1e6 for k, v in acc.items()}
-    out["forces_python"] = out["forces"] - out["forces_launch"]
-    inner = out["forces"] + out["tangent"] + out["newton_factorise"] \
-        + out["record_transmission_error"]
-    out["driver_and_matvecs"] = wall / traj.steps * 1e6 - inner
-    out["total"] = wall / traj.steps * 1e6
+def _profile_parts(stats, steps) -> tuple[dict, dict, list]:
+    """(cumulative µs per step, calls per step, missing parts) of each part of
+    :data:`PROFILE_PARTS` in cProfile ``stats`` ({(file, line, function): (cc, nc,
+    tt, ct, callers)}) of a run of ``steps`` steps."""
+    cum, calls = {}, {}
+    for part, names in PROFILE_PARTS:
+        hits = [v for (file, _, func), v in stats.items()
+                if any(frag in file.replace("\\", "/") and func == name for frag, name in names)]
+        if hits:
+            cum[part] = sum(v[3] for v in hits) / steps * 1e6
+            calls[part] = sum(v[1] for v in hits) / steps
+    missing = [part for part, _ in PROFILE_PARTS if part not in cum]
+    return cum, calls, missing
+
+
+def _breakdown(cum, total) -> dict:
+    """µs per step of :data:`BREAKDOWN_PARTS` from the parts' cumulative times
+    (``forces_python`` = forces − the launch; ``driver_and_matvecs`` = ``total`` −
+    the parts found: predictors, dense matvecs, Newton bookkeeping, recording
+    buffers); a part not found is None."""
+    out = {k: cum.get(k) for k in ("forces_launch", "tangent", "newton_factorise",
+                                   "record_transmission_error")}
+    out["forces_python"] = (cum["forces"] - cum["forces_launch"]
+                            if "forces" in cum and "forces_launch" in cum else None)
+    inner = sum(cum.get(k, 0.0) for k in ("forces", "tangent", "newton_factorise",
+                                          "record_transmission_error"))
+    out["driver_and_matvecs"] = total - inner
+    out["total"] = total
     return out
 
 
+@one_blas_thread()
 def profile_step(config="paper_spur", bearing_model="nonlinear", backend="taichi", *,
                  n_steps=832, top=15, repeats=5, steps_per_mesh=None) -> dict:
-    """Where a time step goes: cProfile of ``n_steps`` steps after a warm-up run,
-    the top entries by own time, own time per layer (:func:`_layer`), a run with
-    the step's parts timed by light wrappers (``breakdown_us_per_step``,
-    :func:`_breakdown`), and the parts timed one by one in loops at the static
-    state (``budget_us``) with the estimate ``linear + update + record + loads +
-    first iterate + evaluations × (forces + residual) + (evaluations − 1) ×
-    (tangent + factorisation + solve)``."""
+    """Where a time step goes, from the public entry point alone: after a warm-up run
+    (Newton iterations per step from its trajectory) a plain run of ``n_steps``
+    steps (``us_per_step_unprofiled``) and a run under cProfile: its top entries by
+    own time, own time per layer (:func:`_layer`), and the cumulative µs per step
+    and calls per step of the step's parts (``breakdown_us_per_step``,
+    ``calls_per_step``: :data:`PROFILE_PARTS`, :func:`_breakdown`; profiled times).
+    ``repeats`` is accepted for the callers' symmetry."""
     from tgear.dynamics.setup import setup_dynamics
     model = _model(config)
     speed = float(model.config.operating.speed)
     s = setup_dynamics(model, speed, bearing_model=bearing_model, backend=backend,
                        steps_per_mesh=steps_per_mesh)
-    with _count_newton() as counts:
-        _run_steps(s, 64)
-    iters = counts["iterations"] / max(counts["steps"], 1)
+    _, warm = _run_steps(s, 64)
+    iters = warm.newton_iterations / max(warm.steps, 1)
     plain, _ = _run_steps(s, n_steps)
     prof = cProfile.Profile()
     prof.enable()
@@ -587,16 +518,7 @@ def profile_step(config="paper_spur", bearing_model="nonlinear", backend="taichi
         entries.append({"function": f"{short}:{line}({func})", "ncalls": int(v[1]),
                         "tottime_s": v[2], "cumtime_s": v[3],
                         "tottime_us_per_step": v[2] / traj.steps * 1e6})
-    breakdown = _breakdown(s, n_steps)
-    budget = _step_budget(s, repeats)
-    # a step: the linear part, the first iterate (about one Newton solve), per
-    # evaluation the forces and the residual, per factorisation (one fewer than
-    # the evaluations) the tangent, N and a solve
-    per_eval = budget["forces_call"] + budget["newton_residual"]
-    per_factor = budget["tangent"] + budget["newton_factorise"] + budget["newton_solve"]
-    estimate = (budget["linear_solve_and_matvecs"] + budget["condensed_update"]
-                + budget["record"] + budget["external_force"] + budget["newton_solve"]
-                + iters * per_eval + max(iters - 1.0, 0.0) * per_factor)
+    cum, calls, missing = _profile_parts(stats, traj.steps)
     return {"config": config, "bearing_model": bearing_model, "backend": backend,
             "speed_rpm": speed, "steps": int(traj.steps),
             "newton_iterations_per_step": iters,
@@ -604,8 +526,8 @@ def profile_step(config="paper_spur", bearing_model="nonlinear", backend="taichi
             "us_per_step_profiled": total / traj.steps * 1e6,
             "layers_us_per_step": {k: v / traj.steps * 1e6 for k, v in
                                    sorted(layers.items(), key=lambda kv: -kv[1])},
-            "top": entries, "breakdown_us_per_step": breakdown, "budget_us": budget,
-            "budget_estimate_us_per_step": estimate}
+            "top": entries, "breakdown_us_per_step": _breakdown(cum, total / traj.steps * 1e6),
+            "calls_per_step": calls, "breakdown_missing": missing}
 
 
 # --------------------------------------------------------------------------- targets
@@ -717,8 +639,10 @@ def bench_steady(speeds=STEADY_SPEEDS, *, cases=STEADY_CASES, steps_per_mesh=Non
     return out
 
 
+@one_blas_thread()
 def run_bench(only=SECTIONS, *, quick=False, repeats=None, log=None) -> dict:
-    """Run the sections in ``only``; ``quick`` for small sizes and few repeats.
+    """Run the sections in ``only``; ``quick`` for small sizes and few repeats
+    (BLAS on one thread throughout).
 
     ``log(text)`` receives one line per section (progress); the result is
     described in the module docstring.
@@ -906,13 +830,23 @@ def format_report(result: dict) -> str:
             lines.append(f"| `{e['function']}` | {e['ncalls']} | {e['tottime_us_per_step']:.1f} "
                          f"| {e['cumtime_s']:.3f} |")
         b = p["breakdown_us_per_step"]
-        lines += ["", f"Breakdown of a run (light wrappers, µs per step; total {b['total']:.0f}):", "",
+        how = ("light wrappers" if "budget_us" in p
+               else "cumulative times in the profile")
+        lines += ["", f"Breakdown of a run ({how}, µs per step; total {b['total']:.0f}):", "",
                   "| part | µs/step |", "| --- | ---: |"]
         for key in BREAKDOWN_PARTS:
-            lines.append(f"| {key} | {b[key]:.0f} |")
-        lines += ["", "Budget (µs per call, unprofiled): "
-                  + ", ".join(f"{k} {v:.1f}" for k, v in p["budget_us"].items())
-                  + f"; estimate {p['budget_estimate_us_per_step']:.0f} µs per step", ""]
+            lines.append(f"| {key} | {_f(b.get(key), '.0f')} |")
+        lines.append("")
+        if p.get("calls_per_step") is not None:
+            lines.append("Calls per step: " + ", ".join(
+                f"{k} {v:.2f}" for k, v in p["calls_per_step"].items())
+                + (f" (not found in the profile: {', '.join(p['breakdown_missing'])})"
+                   if p.get("breakdown_missing") else ""))
+            lines.append("")
+        if "budget_us" in p:      # a run saved before the bench timed public calls only
+            lines += ["Budget (µs per call, unprofiled): "
+                      + ", ".join(f"{k} {v:.1f}" for k, v in p["budget_us"].items())
+                      + f"; estimate {p['budget_estimate_us_per_step']:.0f} µs per step", ""]
     if result.get("targets"):
         lines += ["Targets:", "", "| quantity | target | measured | met |", "| --- | --- | ---: | --- |"]
         for t in result["targets"]:
