@@ -1,5 +1,5 @@
 """BLAS threads: importing tgear sets nothing; the solvers' entry points run BLAS on
-one thread inside and restore the process's setting (tgear.analysis.blas).
+one thread inside and restore the process's setting (tgear.blas).
 
 Run in a fresh interpreter that imports NumPy first, so that its BLAS starts with
 the machine's default number of threads, whatever this test run set up.
@@ -17,7 +17,8 @@ import json, os
 import numpy as np          # before tgear: NumPy's BLAS keeps the default threads
 import scipy.linalg
 import tgear
-from tgear.analysis import blas, eigen, static
+from tgear import blas
+from tgear.analysis import eigen, static
 from tgear.analysis.reduction import craig_bampton
 
 env = {v: os.environ.get(v) for v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS",
@@ -34,6 +35,7 @@ def spy(name, owner, attr):
 spy("static", static, "_assemble_many")           # every static residual and tangent
 spy("complex modes", np.linalg, "eig")            # tgear.analysis.eigen.complex_modes
 spy("undamped modes", eigen.sla, "eigh")          # undamped modes, modal damping, reduction
+spy("mesh basis", np.linalg, "svd")               # GearMesh's tangent basis (build_model)
 before = blas.blas_threads()
 model = tgear.build_model(tgear.load_config("paper_spur"))
 res = tgear.solve_static(model, 3000.0, n_positions=4)
@@ -60,12 +62,12 @@ def test_entry_points_pin_blas_to_one_thread_and_restore_it():
     if out["before"] < 2:
         pytest.skip("one BLAS thread by default here: nothing to pin")
     assert out["after"] == out["before"]                # the process's setting restored
-    assert set(out["seen"]) == {"static", "complex modes", "undamped modes"}
+    assert set(out["seen"]) == {"static", "complex modes", "undamped modes", "mesh basis"}
     assert all(v == [1] for v in out["seen"].values()), out["seen"]
 
 
 def test_one_blas_thread_nests_and_decorates():
-    from tgear.analysis.blas import blas_threads, one_blas_thread
+    from tgear.blas import blas_threads, one_blas_thread
     start = blas_threads()
 
     @one_blas_thread()

@@ -88,7 +88,7 @@ def test_a_cycle_is_found(tmp_path):
 
 #: the layers, lowest first; a module imports only from its own layer or lower ones.
 #: The kernels and their NumPy twins sit with the elements whose laws they evaluate.
-LAYERS = (("tgear.version",), ("tgear.config",),
+LAYERS = (("tgear.version", "tgear.blas"), ("tgear.config",),
           ("tgear.elements", "tgear.kernels", "tgear.reference"), ("tgear.model",),
           ("tgear.analysis",), ("tgear.dynamics",), ("tgear.io",), ("tgear.runs",),
           ("tgear.viz",), ("tgear.bench",), ("tgear.studies",), ("tgear.app",))

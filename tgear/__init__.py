@@ -3,7 +3,7 @@
 Data flows one way: config -> model -> solver -> results -> plots/dashboard.
 
 Importing tgear changes nothing in the process: the solvers' entry points run BLAS
-on one thread inside (tgear.analysis.blas).
+on one thread inside (tgear.blas).
 """
 
 from tgear.version import __version__

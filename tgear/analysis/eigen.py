@@ -12,7 +12,7 @@ modal analysis and the time integration's damping (docs/architecture.md §6).
 * :func:`tooth_critical_speeds` — pinion speeds Ω1 = ω_k / (n Z1) of the modes
   with a large mesh energy share (n = 1, 2, 3: mesh harmonics).
 
-The dense ones run BLAS on one thread (:mod:`tgear.analysis.blas`).
+The dense ones run BLAS on one thread (:mod:`tgear.blas`).
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 
-from tgear.analysis.blas import one_blas_thread
+from tgear.blas import one_blas_thread
 
 __all__ = ["undamped_modes", "check_damping_ratio", "modal_damping_matrix", "complex_modes",
            "mesh_energy_share", "tooth_critical_speeds"]

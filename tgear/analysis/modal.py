@@ -7,7 +7,7 @@ live in :mod:`tgear.analysis.eigen` and are re-exported here.
 The model-level entry point :func:`modal` linearises the model at its static
 solution for a speed (mean mesh stiffness, bearing K_b, C_b, gyroscopic terms).
 It and :func:`campbell`, :func:`stability_threshold` run BLAS on one thread
-(:mod:`tgear.analysis.blas`: the dense eigen-problems are ~10× slower on two).
+(:mod:`tgear.blas`: the dense eigen-problems are ~10× slower on two).
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tgear.analysis.blas import one_blas_thread
+from tgear.blas import one_blas_thread
 from tgear.analysis.eigen import (_dense, check_damping_ratio, complex_modes, mesh_energy_share,  # noqa: F401
                     modal_damping_matrix, tooth_critical_speeds, undamped_modes)
 

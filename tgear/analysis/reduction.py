@@ -52,7 +52,7 @@ import numpy as np
 import scipy.linalg as sla
 from scipy.linalg.lapack import dpocon
 
-from tgear.analysis.blas import one_blas_thread
+from tgear.blas import one_blas_thread
 
 __all__ = ["Reduction", "craig_bampton", "RCOND_MIN", "LOAD_RTOL"]
 

@@ -29,7 +29,7 @@ from functools import cached_property
 
 import numpy as np
 
-from tgear.analysis.blas import one_blas_thread
+from tgear.blas import one_blas_thread
 from tgear.elements.mesh import mesh_workspaces
 from tgear.model.loads import brake_dof, rigid_modes, static_loads
 from tgear.model.assembly import Model
@@ -521,7 +521,7 @@ def solve_static(model: Model, speed_rpm: float, *, n_positions: int = 24,
 
     ``n_positions`` pinion positions over one mesh period give the transmission
     error and mesh stiffness curves. BLAS runs on one thread inside
-    (:mod:`tgear.analysis.blas`), the curves' solution too. ``workspace``: the buffers of the mesh
+    (:mod:`tgear.blas`), the curves' solution too. ``workspace``: the buffers of the mesh
     evaluations (:func:`tgear.elements.mesh.mesh_workspaces` of ``model.mesh`` and
     ``backend``) for a caller that solves several speeds; None: made for this
     solution (~0.3 ms with the kernels).

@@ -101,6 +101,6 @@ def bench_mesh(sizes=(1e2, 1e3, 1e4, 1e5)) -> dict:
 
 
 if __name__ == "__main__":  # pragma: no cover
-    from tgear.analysis.blas import one_blas_thread
+    from tgear.blas import one_blas_thread
     with one_blas_thread():     # the twin's products, as the solvers run them
         print(json.dumps(bench_mesh(), indent=1))

@@ -34,7 +34,7 @@ Only public entry points are timed (``setup_dynamics``, ``run_one_speed`` of
 kernels' own functions): nothing of the solver is patched or imported privately,
 so the bench keeps working while the solver's internals change; the step's parts
 come from cProfile. The bench runs BLAS on one thread, as ``simulate`` does
-(:mod:`tgear.analysis.blas`).
+(:mod:`tgear.blas`).
 
 Timings are medians over repeats after a warm-up; first calls (Taichi compilation
 or its offline cache, the first run of a set-up) are reported apart. µs per step
@@ -63,7 +63,7 @@ import time
 
 import numpy as np
 
-from tgear.analysis.blas import blas_threads, one_blas_thread
+from tgear.blas import blas_threads, one_blas_thread
 
 __all__ = ["SECTIONS", "run_bench", "bench_step", "bench_sweep", "bench_startup", "profile_step",
            "machine_info", "evaluate_targets", "format_report", "write_json"]
@@ -278,7 +278,7 @@ t0 = float(sys.argv[1])
 t_py = time.time()
 import tgear, tgear.app.cli   # what `tgear run` imports before it computes
 t_import = time.time()
-from tgear.analysis.blas import one_blas_thread   # as simulate runs them
+from tgear.blas import one_blas_thread   # as simulate runs them
 from tgear.dynamics.setup import run_dynamics, setup_dynamics
 model = tgear.build_model(tgear.load_config("paper_spur"))
 with one_blas_thread():

@@ -50,6 +50,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from tgear.blas import one_blas_thread
 from tgear.elements.geometry import GearPair
 from tgear.elements.mesh_state import CHUNK_POINTS, MeshState  # noqa: F401 (part of this module's API)
 from tgear.elements.modifications import SHAPE_EXPONENT, lead_modification, pitch_error_arrays, tip_relief
@@ -129,14 +130,17 @@ class GearMesh:
         table of per-slice outer products (:meth:`_slice_products`), and the mean
         stiffness (:meth:`mean_stiffness`). Their arrays are read-only. About 1 ms
         for the paper's meshes (an SVD of the 2 n_s × n_m matrix [A; B], n_s r²
-        products, one integral over the path)."""
-        spur = not np.any(self.B)
-        basis = _tangent_basis(self.A, self.B)
-        _, At, Bt = basis
-        fits = (1 if spur else 3) * len(At) * At.shape[1] ** 2 <= SLICE_PRODUCTS_MAX
-        products = _frozen(_slice_products(At, Bt, spur)) if fits else None
+        products, one integral over the path), BLAS on one thread
+        (:mod:`tgear.blas`: the SVD takes tens of ms on two)."""
+        with one_blas_thread():
+            spur = not np.any(self.B)
+            basis = _tangent_basis(self.A, self.B)
+            _, At, Bt = basis
+            fits = (1 if spur else 3) * len(At) * At.shape[1] ** 2 <= SLICE_PRODUCTS_MAX
+            products = _frozen(_slice_products(At, Bt, spur)) if fits else None
+            mean = float(self.mean_slice_sums()[0].sum())
         for name, value in (("_spur", spur), ("_basis", basis), ("_products", products),
-                            ("_mean_stiffness", float(self.mean_slice_sums()[0].sum()))):
+                            ("_mean_stiffness", mean)):
             object.__setattr__(self, name, value)
 
     # ----- sizes and scalars

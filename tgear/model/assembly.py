@@ -18,6 +18,7 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 
+from tgear.blas import one_blas_thread
 from tgear.elements.bearing import ShortBearing
 from tgear.config import Config
 from tgear.elements.geometry import GearPair
@@ -268,6 +269,7 @@ def _block_diag(mats):
     return sp.block_diag(mats, format="csr")
 
 
+@one_blas_thread()
 def build_model(config: Config) -> Model:
     """Assemble the linear structure of ``config`` (see :class:`Model`)."""
     pair = GearPair.from_config(config.gear)

@@ -10,12 +10,14 @@ results would depend on the machine and on what the process did first (NumPy
 imported before tgear or not).
 
 tgear sets nothing at import. The public entry points that run such algebra —
-:func:`tgear.analysis.static.solve_static` and the static states, the modal
-analysis, :func:`tgear.analysis.linearise.linear_system`, the Craig–Bampton
-reduction, ``simulate`` and ``sweep`` (tgear.runs.sweep), the bench — run BLAS on
-one thread inside :func:`one_blas_thread` and restore the process's setting on
-leaving (threadpoolctl). Worker processes of a parallel sweep run those entry
-points, so they need nothing of their own.
+``build_model`` (and a ``GearMesh``'s derived data, an SVD), the static solution
+and the static states, the modal analysis and its eigen-solutions, the
+Craig–Bampton reduction, ``simulate`` and ``sweep`` (tgear.runs.sweep), the bench
+— run BLAS on one thread inside :func:`one_blas_thread` and restore the
+process's setting on leaving (threadpoolctl). Worker processes of a parallel
+sweep run those entry points, so they need nothing of their own. A caller that
+drives the time integration itself (``setup_dynamics`` and ``run_dynamics``)
+wraps it in :func:`one_blas_thread`, as ``simulate`` does.
 """
 
 from __future__ import annotations
