@@ -283,6 +283,30 @@ def test_warm_start_and_status():
     assert ref[0, :2, 10].tolist() == [1.0, 2.0]
 
 
+def test_direct_solves_keep_no_state_on_the_bearing():
+    """A bearing's direct Taichi solves leave it as it was: without a FilmStart every
+    call starts from zero (bit-identical answers, whatever ran before); the
+    caller's FilmStart keeps the last field, and a solve from it agrees to the
+    solve's tolerance (< 1e-9)."""
+    b = FiniteBearing(0.070, 0.050, 75e-6, 0.01, name="B1", **SMALL)
+    before = dict(vars(b))
+    x, y, vx, vy, om = random_states(b, 3, seed=9)[2].tolist()
+    cold = b.force(x, y, vx, vy, om, backend="taichi")
+    b.force(0.3 * x, y, vx, vy, om, backend="taichi")          # another state between
+    again = b.force(x, y, vx, vy, om, backend="taichi")
+    assert vars(b) == before
+    for u, v in zip(cold, again):
+        np.testing.assert_array_equal(u, v)
+    start = fbm.FilmStart()
+    first = b.force(x, y, vx, vy, om, backend="taichi", start=start)
+    field = start.pressure.copy()
+    assert np.abs(field).max() > 0
+    warm = b.force(x, y, vx, vy, om, backend="taichi", start=start)
+    assert rel(warm[0], first[0]) < 1e-9 and rel(warm[1], first[1]) < 1e-9
+    assert start.fields(1, b.n_theta, b.n_z)[0] is start.pressure
+    assert not start.fields(2, b.n_theta, b.n_z)[0].any()          # another m: from zero
+
+
 # ------------------------------------------------------------------ derivatives
 
 def central_differences(fun, st, steps):

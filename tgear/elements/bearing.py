@@ -439,11 +439,12 @@ class ShortBearing(JournalGeometry):
         raise self._not_converged(max_iter, q, omega, res, W)
 
 
-def equilibrium_result(bearing, load, omega, q, it, res, backend) -> BearingEquilibrium:
+def equilibrium_result(bearing, load, omega, q, it, res, backend, force=None) -> BearingEquilibrium:
     """The :class:`BearingEquilibrium` of any bearing model (short or finite) at the
     journal position q: K, C from the force Jacobian there, the signed attitude
-    angle, the modified Sommerfeld number and the dimensionless coefficients."""
-    F, J = bearing.force(q[0], q[1], 0.0, 0.0, omega, backend=backend)
+    angle, the modified Sommerfeld number and the dimensionless coefficients.
+    ``force``: the force function to use (default ``bearing.force``)."""
+    F, J = (force or bearing.force)(q[0], q[1], 0.0, 0.0, omega, backend=backend)
     W = float(np.hypot(*load))
     K, Cb = -J[:, :2], -J[:, 2:]
     if W > 0:

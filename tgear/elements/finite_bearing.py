@@ -105,18 +105,20 @@ import math
 import os
 import sys
 import tempfile
+import functools
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from tgear.elements.bearing import BearingEquilibrium, BearingError, JournalGeometry, ShortBearing
+from tgear.elements.bearing import (BearingEquilibrium, BearingError, JournalGeometry, ShortBearing,
+                                    equilibrium_result)
 from tgear.elements.bearing import force_many as short_force_many
 
 __all__ = ["FiniteBearing", "ForceDatabase", "FiniteBearingBatch", "force_many",
            "force_many_mixed", "load_or_build_database", "cache_dir", "BACKENDS",
-           "DATABASE_VERSION", "pack_work"]
+           "DATABASE_VERSION", "pack_work", "FilmStart"]
 
 #: ``force`` backends: direct PSOR kernel, direct twin, database (Taichi lookup),
 #: database (NumPy lookup twin).
@@ -177,7 +179,6 @@ class FiniteBearing(JournalGeometry):
     db_n_alpha: int = 64
     db_eps_max: float = 0.95
     grooves: tuple = ()
-    _warm: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self):
         self._check_geometry()
@@ -252,19 +253,20 @@ class FiniteBearing(JournalGeometry):
         return load_or_build_database(self)
 
     # ------------------------------------------------------------------ forces
-    def force(self, x, y, vx, vy, omega, backend="taichi"):
+    def force(self, x, y, vx, vy, omega, backend="taichi", start=None):
         """Film force on the journal and its Jacobian; arguments broadcast.
 
         Returns F [..., 2] (N) and J [..., 2, 4] = ∂F/∂(x, y, ẋ, ẏ). ``backend``:
-        ``"taichi"`` (direct PSOR solve, warm-started from this bearing's previous
-        call with the same number of states), ``"numpy"`` (direct sparse solve),
-        ``"database"`` / ``"database-numpy"`` (the interpolated table; direct
-        solve beyond its ε range). Raises BearingError for ε ≥ 1 or non-finite input.
+        ``"taichi"`` (direct PSOR solve, from the caller's :class:`FilmStart`
+        ``start`` when given — the previous solve's field, left there — else from
+        zero), ``"numpy"`` (direct sparse solve), ``"database"`` /
+        ``"database-numpy"`` (the interpolated table; direct solve beyond its ε
+        range). Raises BearingError for ε ≥ 1 or non-finite input.
         """
         args = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (x, y, vx, vy, omega)))
         shape = args[0].shape
         states = np.stack([a.reshape(-1) for a in args], axis=-1)[None]
-        out = force_many([self], states, backend=backend)[0]
+        out = force_many([self], states, backend=backend, starts=[start])[0]
         return out[:, :2].reshape(shape + (2,)), out[:, 2:10].reshape(shape + (2, 4))
 
     def force_tilted(self, *args, **kwargs):
@@ -272,8 +274,9 @@ class FiniteBearing(JournalGeometry):
         raise BearingError(f"bearing {self.name!r}: the finite-length bearing has no tilted "
                            "model; set tilt = false or use model = \"short\"")
 
-    def _direct(self, states, backend):
-        """(m, 11) by the direct solve of ``states`` (m, 5), warm-started (Taichi).
+    def _direct(self, states, backend, start=None):
+        """(m, 11) by the direct solve of ``states`` (m, 5), Taichi's from ``start``
+        (a :class:`FilmStart`; None: from zero).
 
         JFO: a journal at the centre (ε < 1e-9) has no line of centres, so no frame
         for the fill; it is solved as the Swift–Stieber film with the same supply
@@ -288,25 +291,20 @@ class FiniteBearing(JournalGeometry):
                                    self.film_start, self.tol)
                 out[centre] = ss._direct(st[centre], backend)
                 if (~centre).any():
-                    out[~centre] = self._direct_solve(st[~centre], backend)
+                    out[~centre] = self._direct_solve(st[~centre], backend, start)
                 return out
-        return self._direct_solve(st, backend)
+        return self._direct_solve(st, backend, start)
 
-    def _direct_solve(self, states, backend):
+    def _direct_solve(self, states, backend, start=None):
         st = np.ascontiguousarray(states, dtype=float)[None]
         m = st.shape[1]
         if backend == "numpy":
             return _twin().force_many(self.params[None], st, self.n_theta, self.n_z,
                                       cavitation=self.cavitation,
                                       film_start=self.film_start, fixed=self.fixed_nodes)[0]
-        warm = self._warm.get(m)
-        if warm is None:
-            warm = (np.zeros((1, m, self.n_theta, self.n_z)),
-                    np.zeros((1, m, 2, self.n_theta, self.n_z)))
-            self._warm.clear()
-            self._warm[m] = warm
+        pressure, adjoint = (start or FilmStart()).fields(m, self.n_theta, self.n_z)
         out = _kernel().force_many(self.params[None], st, self.n_theta, self.n_z,
-                                   pressure=warm[0], adjoint=warm[1], tol=self.tol,
+                                   pressure=pressure, adjoint=adjoint, tol=self.tol,
                                    cavitation=self.cavitation, film_start=self.film_start,
                                    fixed=self.fixed_nodes)
         return out[0]
@@ -349,8 +347,9 @@ class FiniteBearing(JournalGeometry):
                                f"bearing carries no steady load (W = {W:.6g} N; eccentricity "
                                "undefined / ε = 1)")
         solver = self if backend != "taichi" else _tight(self)
+        start = FilmStart() if backend == "taichi" else None    # this solution's iterations
         if W == 0.0:
-            return solver._result(load, omega, np.zeros(2), 0, 0.0, backend)
+            return solver._result(load, omega, np.zeros(2), 0, 0.0, backend, start)
         short = ShortBearing(self.diameter, self.length, self.clearance, self.viscosity,
                              self.name)
         try:
@@ -361,14 +360,19 @@ class FiniteBearing(JournalGeometry):
             sgn = 1.0 if omega > 0 else -1.0
             ang = math.atan2(load[1], load[0]) + sgn * 0.3
             q = 0.95 * self.clearance * np.array([math.cos(ang), math.sin(ang)])
-        q, it, res = solver._newton(q, load, omega, W, backend, max_eccentricity, tol, max_iter)
-        return solver._result(load, omega, q, it, res, backend)
+        q, it, res = solver._newton(q, load, omega, W, backend, max_eccentricity, tol, max_iter,
+                                    start)
+        return solver._result(load, omega, q, it, res, backend, start)
 
-    def _newton(self, q, load, omega, W, backend, eps_max, tol, max_iter):
+    def _result(self, load, omega, q, it, res, backend, start=None):
+        return equilibrium_result(self, load, omega, q, it, res, backend,
+                                  force=functools.partial(self.force, start=start))
+
+    def _newton(self, q, load, omega, W, backend, eps_max, tol, max_iter, start=None):
         C = self.clearance
         res = math.inf
         for it in range(max_iter + 1):
-            F, J = self.force(q[0], q[1], 0.0, 0.0, omega, backend=backend)
+            F, J = self.force(q[0], q[1], 0.0, 0.0, omega, backend=backend, start=start)
             r = F + load
             res = float(np.hypot(*r))
             if res <= tol * W:
@@ -378,7 +382,8 @@ class FiniteBearing(JournalGeometry):
             while t > 1e-6:
                 qn = q + t * dq
                 if np.hypot(*qn) < eps_max * C:
-                    Fn, _ = self.force(qn[0], qn[1], 0.0, 0.0, omega, backend=backend)
+                    Fn, _ = self.force(qn[0], qn[1], 0.0, 0.0, omega, backend=backend,
+                                       start=start)
                     if np.hypot(*(Fn + load)) < (1 - 1e-4 * t) * res or t < 1e-3:
                         break
                 t /= 2
@@ -444,14 +449,15 @@ def _check_status(res, states, bearings, names):
                        f"at ε = {e:.6g}, Ω = {s[4]:.6g} rad/s")
 
 
-def force_many(bearings, states, backend="database", out=None, names=None):
+def force_many(bearings, states, backend="database", out=None, names=None, starts=None):
     """Forces and Jacobians of several finite bearings: states (nb, m, 5) [x, y, ẋ, ẏ, Ω]
     -> (nb, m, 11) [F_x, F_y, ∂F/∂(x, y, ẋ, ẏ) row-major, status] (status 0 on return),
     the packed layout of :func:`tgear.elements.bearing.force_many`.
 
     ``bearings``: a sequence of nb :class:`FiniteBearing`. ``backend``: see
     :data:`BACKENDS`. The direct backends solve bearing by bearing (each with its own
-    grid); the database backends evaluate every bearing in one launch. Raises
+    grid; Taichi's from each bearing's :class:`FilmStart` in ``starts``, None: from
+    zero); the database backends evaluate every bearing in one launch. Raises
     BearingError naming the bearing for ε ≥ 1 or non-finite input.
     """
     if backend not in BACKENDS:
@@ -464,7 +470,7 @@ def force_many(bearings, states, backend="database", out=None, names=None):
     res = np.zeros(states.shape[:2] + (11,)) if out is None else out
     if backend in ("taichi", "numpy"):
         for k, b in enumerate(bearings):
-            res[k] = b._direct(states[k], backend)
+            res[k] = b._direct(states[k], backend, None if starts is None else starts[k])
     else:
         batch = FiniteBearingBatch(bearings, m=states.shape[1],
                                    backend="taichi" if backend == "database" else "numpy")
@@ -495,6 +501,29 @@ def force_many_mixed(bearings, states, short_backend="taichi", finite_backend="d
     return res
 
 
+class FilmStart:
+    """Where a bearing's direct Taichi solves start: the pressure Π (1, m, n_theta,
+    n_z) and adjoint (1, m, 2, n_theta, n_z) fields, which each solve of m states
+    overwrites with its solution. A caller that repeats solves of one bearing (an
+    equilibrium's Newton, a batch's solves beyond its table) keeps one, so that the
+    next solve starts from the last converged field (a few sweeps instead of
+    hundreds); its results then depend on that history to the solve's tolerance,
+    which is why the start is the caller's and never the bearing's. Another m or
+    grid starts from zero."""
+
+    def __init__(self):
+        self._shape = None
+        self.pressure = self.adjoint = None
+
+    def fields(self, m: int, n_theta: int, n_z: int):
+        """(pressure, adjoint) for m states on the (n_theta, n_z) grid."""
+        if self._shape != (m, n_theta, n_z):
+            self._shape = (m, n_theta, n_z)
+            self.pressure = np.zeros((1, m, n_theta, n_z))
+            self.adjoint = np.zeros((1, m, 2, n_theta, n_z))
+        return self.pressure, self.adjoint
+
+
 def pack_work(bearings, m, tables_offsets):
     """The packed database array (nb, m, 21): parameters and table offsets filled in."""
     work = np.zeros((len(bearings), int(m), 21))
@@ -513,7 +542,8 @@ class FiniteBearingBatch:
     the states in, launches :func:`tgear.kernels.finite_bearing.database_packed`
     (two array arguments) and returns views of F (nb, m, 2) and J (nb, m, 2, 4),
     overwritten by the next call. States beyond a table's ε range are solved
-    directly (warm-started), so every row is valid; JFO bearings (no database: the
+    directly, each bearing's from the batch's own :class:`FilmStart` (its previous
+    direct solve), so every row is valid; JFO bearings (no database: the
     fill is history-dependent) and grooved bearings (no rotation invariance) get
     :data:`DIRECT_TABLE`, whose range is empty, so each of their rows is a direct
     solve (~ms).
@@ -540,6 +570,7 @@ class FiniteBearingBatch:
                       else _twin().database_packed)
         self.F = self.work[..., 10:12]
         self.J = self.work[..., 12:20].reshape(self.work.shape[:2] + (2, 4))
+        self.starts = [FilmStart() for _ in self.bearings]
 
     def evaluate(self, states, check=True):
         """states (nb, m, 5) -> (F, J) views; BearingError on bad states."""
@@ -556,7 +587,8 @@ class FiniteBearingBatch:
             self._eval(w, self.tables)
         if w[..., 20].any():
             for b, i in np.argwhere(w[..., 20] == 3.0):
-                w[b, i, 10:21] = self.bearings[b]._direct(w[b, i, :5][None], "taichi")[0]
+                w[b, i, 10:21] = self.bearings[b]._direct(w[b, i, :5][None], "taichi",
+                                                          self.starts[b])[0]
             if check:
                 _check_status(w[..., 10:21], w[..., :5], self.bearings, self.names)
         return self.F, self.J
