@@ -16,8 +16,9 @@ How it is fast (docs/architecture.md §7)
   (:class:`tgear.kernels.forces.ForcesWorkspace` holds the dynamics'), or a
   :class:`MeshWorkspaces` for the batch sizes it evaluates, passed as
   ``workspace=`` to :func:`mesh_contact`; without one, a call makes a fresh
-  workspace (~0.1 ms more). :func:`mesh_contact` copies the outputs. Nothing is
-  kept on the mesh or in this module but the compiled kernel.
+  workspace (~0.3 ms more: the packed array and the prepared launch).
+  :func:`mesh_contact` copies the outputs. Nothing is kept on the mesh or in this
+  module but the compiled kernel.
 * Within a group of slices that share the pinion element, the gear element and
   the helix half, the structure vectors are exact cubics in the local slice
   coordinate t: A_j = Σ_p t_j^p α_p, B_j = Σ_p t_j^p β_p on 24 local DOFs. So
