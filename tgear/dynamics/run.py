@@ -31,6 +31,7 @@ from enum import IntEnum
 import numpy as np
 
 from tgear.analysis.signals import rms, steady_state_reached
+from tgear.blas import one_blas_thread
 from tgear.dynamics.setup import SimulationError
 
 __all__ = ["Phase", "RunTracker", "Trajectory", "DivergenceMonitor", "run_batch",
@@ -386,6 +387,12 @@ class RunTracker:
         return N
 
     def run(self) -> tuple:
+        """Every speed to its end (class docstring), BLAS on one thread
+        (:func:`tgear.blas.one_blas_thread`)."""
+        with one_blas_thread():
+            return self._run()
+
+    def _run(self) -> tuple:
         steps, lay = self.steps, self.rec.lay
         n = 0
         while True:
