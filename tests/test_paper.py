@@ -76,8 +76,7 @@ def test_helix_angle_lowers_R_and_the_bearing_vibration():
     lowers the mean R by at least 15 % and the mean dynamic (mean-removed) RMS of
     bearings 1 and 2 by at least 30 % against the spur (measured at these speeds: R
     −33 %, dynamic RMS −61 % and −58 %; the full study in docs/paper.md)."""
-    from tgear import build_model
-    from tgear.runs import sweep
+    from tgear import build_model, sweep
     speeds = [2000.0, 3500.0, 5000.0, 6500.0]
     out = {}
     for beta in (0.0, 10.0):
