@@ -18,7 +18,7 @@ from tgear.config import ConfigError, load_config, parse_override
 EXIT_BAD_INPUT = 2
 # speeds per lock-step batch of `tgear demo`: 1, one at a time per worker. The compiled
 # batch steps step the full model faster than two workers one speed at a time, but
-# load their kernel first (seconds from Taichi's cache, more on a fresh machine), and
+# load their kernel first (from Taichi's cache, or compiled where there is none), and
 # the demo's speeds settle after different numbers of revolutions (docs/benchmarks.md).
 DEMO_BATCH = 1
 EXIT_NUMERICAL = 1
@@ -160,7 +160,7 @@ def _sweep_store(args, config, out: Path, stem: str):
     resume = getattr(args, "resume", False)
     if not (args.force or resume):
         for p in (out / f"{stem}.nc", out / f"{stem}.csv"):
-            if p.exists():  # say it now, not after hours of computing
+            if p.exists():  # say it now, not after the whole sweep
                 raise FileExistsError(f"{p} exists: pass --force to overwrite it, or --resume "
                                       "to complete an interrupted sweep")
     bm, opts = _sweep_options(args, config)
@@ -426,7 +426,7 @@ def build_parser() -> argparse.ArgumentParser:
                             help="search the oil-film stability threshold up to this speed")
         sp.set_defaults(func=fn)
     sp = sub.add_parser("bench", help="headless benchmarks: kernels vs NumPy twins, time step, sweep")
-    sp.add_argument("--quick", action="store_true", help="small sizes, few repeats (under a minute)")
+    sp.add_argument("--quick", action="store_true", help="small sizes, few repeats: a quick check")
     sp.add_argument("--only", default=None, metavar="mesh,bearing,step,sweep,profile",
                     help="comma-separated sections (default: all)")
     sp.add_argument("--repeats", type=int, default=None, help="repeats per timing (default 5, quick 1)")
@@ -437,10 +437,10 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--md", default=None, metavar="PAGE", help="with --report: the page to update")
     sp.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     sp.set_defaults(func=cmd_bench)
-    sp = sub.add_parser("paper", help="the seed paper's Figs. 4-7 analogues (R, RMS, spectra)")
+    sp = sub.add_parser("paper", help="the paper's Figs. 4-7 analogues (R, RMS, spectra)")
     sp.add_argument("--out", default="results/paper", help="output folder (default: results/paper)")
     sp.add_argument("--quick", action="store_true",
-                    help="4 speeds, short transients: a smoke test (about a minute)")
+                    help="4 speeds, short transients: a smoke test")
     sp.add_argument("--workers", type=int, default=1, help="local worker processes (spawn)")
     sp.add_argument("--force", action="store_true", help="overwrite existing files")
     sp.add_argument("--quiet", action="store_true", help="no progress output")
