@@ -1,4 +1,4 @@
-"""The seed paper's §3 studies, recomputed: analogues of its Figs. 4-7.
+"""The paper's §3 studies, recomputed: analogues of its Figs. 4-7.
 
 The paper's gear sets (``paper_spur``; the base helix angle β_b set by override)
 at C_m = 255 N·m:
@@ -569,7 +569,7 @@ def summary_text(plan: StudyPlan, sweep_nums: dict, fig7_nums: dict, checks: lis
                  record: float | None = None) -> str:
     """The human-readable ``summary.txt``."""
     L = []
-    L.append("tgear — analogues of the seed paper's Figs. 4-7 (C_m = 255 N·m, paper_spur set)")
+    L.append("tgear — analogues of the paper's Figs. 4-7 (C_m = 255 N·m, paper_spur set)")
     L.append("QUICK MODE: short transients, coarse steps — a smoke test, not results"
              if plan.quick else "full mode")
     sp = np.asarray(plan.speeds_rpm)

@@ -51,22 +51,18 @@ def _load(out: Path) -> dict:
 
 def _header(d) -> list[str]:
     st = d["study"]
-    m = st.get("machine") or {}
     plan = st["plan"]
-    wall = st.get("wall_time_s")
     sp = plan["speeds_rpm"]
-    machine = (f"{m.get('cpu', 'unknown CPU')}, {m.get('cores', '?')} cores, Python "
-               f"{m.get('python', '?')}, on {m.get('date', '?')[:10]}") if m else "not recorded"
     return [
         "# The paper's §3 studies recomputed (Figs. 4–7)",
         "",
-        "`tgear paper` recomputes the analogues of the seed paper's Figs. 4–7 on its gear",
+        "`tgear paper` recomputes the analogues of the paper's Figs. 4–7 on its gear",
         "sets (Tables 1–3, C_m = 255 N·m) and writes the Datasets, CSV tables, figures and a",
         "`summary.txt`. This page is generated from the files of one full run by",
         "`tgear paper --report DIR --md docs/paper.md` (its figures by",
         "`tgear.studies.paper.render_figures(DIR, \"docs/img\")`): every number below is read from",
-        "those files. We do not have the paper's figures, only its text, so the comparison",
-        "is with the statements it makes, not with its curves.",
+        "those files. The comparison is with the statements of the paper's text, not with",
+        "its curves.",
         "",
         "```",
         "tgear paper [--out results/paper] [--quick] [--workers N] [--force] [--quiet]",
@@ -75,9 +71,7 @@ def _header(d) -> list[str]:
         "",
         f"**This run:** {len(sp)} speeds {sp[0]:.0f}–{sp[-1]:.0f} rpm, base helix angles "
         f"{', '.join(f'{b:g}°' for b in plan['helix_angles_deg'])}, "
-        f"{P._steps_text(plan['sweep_steps_per_mesh'])}; wall time "
-        f"{_f(wall, '{:.0f}')} s ({_f(wall / 60 if wall else None, '{:.1f}')} min) on "
-        f"{machine}.",
+        f"{P._steps_text(plan['sweep_steps_per_mesh'])}.",
         "",
         "* `--quick`: 4 speeds, 16 steps per mesh period, 2 transient + 1 recorded",
         "  revolutions, no checks: a smoke test of the pipeline (`tests/test_paper.py`),",
@@ -354,7 +348,7 @@ def _readings(d) -> list[str]:
 # --------------------------------------------------------------------------- comparison
 
 def comparisons(d) -> list[tuple[str, str, str]]:
-    """(the paper's statement, our numbers, verdict) with each verdict's rule."""
+    """(the paper's statement, tgear's numbers, verdict) with each verdict's rule."""
     s, f = d["snums"]["angles"], d["fnums"]
     betas = sorted(s)
     out = []
@@ -468,7 +462,7 @@ def _comparison(d) -> list[str]:
     out = ["## Comparison with the paper's statements", "",
            "Each verdict follows a rule written in `tgear.studies.paper_report.comparisons` (e.g. the R",
            "means fall with β_b; a relative difference below 10 % is \"very similar\").", "",
-           "| the paper says | our result | holds? |", "|---|---|---|"]
+           "| the paper says | tgear's result | holds? |", "|---|---|---|"]
     out += [f"| {a} | {b} | {c} |" for a, b, c in comparisons(d)]
     return out + [""]
 
@@ -506,7 +500,7 @@ def _limits() -> list[str]:
             "* **Contact on the theoretical path only**, as the paper computes: an unmodified",
             "  spur pair's stiffness jumps when a pair enters, so R stays above 1 at low speed",
             "  (docs/dynamics.md).",
-            "* **Gear-body sections are our choice** (the paper gives none): they set the tooth",
+            "* **Gear-body sections are the config's choice** (the paper gives none): they set the tooth",
             "  modes and so the critical speeds (`configs/paper_spur.toml`).",
             "* **The drive line's ends**: no motor or brake inertia (the paper gives none); the",
             "  table above shows how much the critical speeds depend on them.",
