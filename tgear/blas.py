@@ -27,9 +27,9 @@ __all__ = ["one_blas_thread", "blas_threads"]
 
 @functools.lru_cache(maxsize=1)
 def _controller():
-    """The process's BLAS libraries (threadpoolctl), listed once: listing them costs
-    ~3 ms (``threadpool_limits`` does it at every call), a limit through the list
-    ~20 µs. NumPy's and SciPy's BLAS are loaded before the list is made."""
+    """The process's BLAS libraries (threadpoolctl), listed once: the listing is the
+    costly part (``threadpool_limits`` does it at every call), a limit set through
+    the list is cheap. NumPy's and SciPy's BLAS are loaded before the list is made."""
     import numpy  # noqa: F401
     import scipy.linalg  # noqa: F401
     from threadpoolctl import ThreadpoolController

@@ -48,7 +48,8 @@ bearing centre) sits at x(z) = x + θ_y z, y(z) = y − θ_x z; forces and momen
 M = ∫ z ẑ × dF about the bearing centre (:meth:`ShortBearing.force_tilted`).
 
 Validity: short-bearing theory is meant for L/D ≲ 0.5; the paper's bearings have
-L/D = 0.71–0.72 (docs/bearing.md); a finite-length bearing is a later step.
+L/D = 0.71–0.72 (docs/bearing.md); :mod:`tgear.elements.finite_bearing` solves the
+Reynolds equation at the bearing's own L/D.
 """
 
 from __future__ import annotations
@@ -97,9 +98,10 @@ def force_many(bearings, states, backend="taichi", out=None, names=None):
     """Aligned forces of several bearings in one launch (three array arguments).
 
     bearings: a sequence of nb :class:`ShortBearing`, or their (nb, 4) parameter
-    array from :func:`pack_params` (pack once: it saves a few µs per call; then
-    ``names`` labels the error messages). For the solver's per-iteration call,
-    :class:`BearingBatch` (one packed array) is ~20 µs cheaper. states (nb, m, 5) [x, y, ẋ, ẏ, Ω] ->
+    array from :func:`pack_params` (pack once: it saves the packing at every call;
+    then ``names`` labels the error messages). For the solver's per-iteration call,
+    :class:`BearingBatch` (one packed array) is cheaper still (docs/benchmarks.md).
+    states (nb, m, 5) [x, y, ẋ, ẏ, Ω] ->
     out (nb, m, 11) [F_x, F_y, ∂F/∂(x, y, ẋ, ẏ) row-major, status] (status 0 on
     return). Raises :class:`BearingError` naming the bearing for ε ≥ 1 or
     non-finite input.
@@ -250,7 +252,7 @@ def _ocvirk_sommerfeld(eps):
 
 def _ocvirk_eccentricity(s_s, eps_max):
     """Root of S_s(ε) = s_s on (0, eps_max), to 1e-15 in ε: bisection of
-    log S_s(ε) − log s_s, which decreases in ε (≤ 50 halvings, ~0.1 ms; the
+    log S_s(ε) − log s_s, which decreases in ε (≤ 50 halvings; the
     initial guess of :meth:`ShortBearing.equilibrium`). ``None`` when the root
     lies beyond ``eps_max``."""
     g = lambda e: math.log(_ocvirk_sommerfeld(e)) - math.log(s_s)  # noqa: E731

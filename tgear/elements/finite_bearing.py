@@ -83,8 +83,8 @@ G/C = a sin θ + b cos θ), r = √(a² + b²), ψ = atan2(b, a), ε e^{iθ_m} =
 f being the dimensionless force of a journal on +x under the film source
 sin(θ + α) (the cavitation problem is positively homogeneous of degree 1 in its
 source). The table is therefore 2-D (ε, α) for each geometry (L/D, grid,
-cavitation, film start) — the invariance the brief's 3-D table (ε, ε̇/Ω, εφ̇/Ω)
-contains, with the magnitude r taken out exactly. Steady running is α = 0 (Ω > 0)
+cavitation, film start) — the invariance a 3-D table in (ε, ε̇/Ω, εφ̇/Ω) would
+contain, with the magnitude r taken out exactly. Steady running is α = 0 (Ω > 0)
 or π (Ω < 0); pure squeeze towards the wall is α = ∓π/2. To keep the Jacobian
 regular at the centre the table holds f̃ in f = f₀(α) + ε f̃(ε, α),
 f₀(α) = Rot(−α) f̄₀ (the exact invariant of the centred journal), so
@@ -251,7 +251,8 @@ class FiniteBearing(JournalGeometry):
 
     @property
     def database(self) -> "ForceDatabase":
-        """This geometry's force database (memory, then disk cache, else built: ~10 s)."""
+        """This geometry's force database (memory, then disk cache, else built: the
+        build is a long first call, docs/benchmarks.md)."""
         return load_or_build_database(self)
 
     # ------------------------------------------------------------------ forces

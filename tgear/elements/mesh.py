@@ -128,10 +128,10 @@ class GearMesh:
         immutable; ``dataclasses.replace`` makes a new mesh and computes it again):
         the spur flag, the tangent basis (:meth:`tangent_basis`), where it fits the
         table of per-slice outer products (:meth:`_slice_products`), and the mean
-        stiffness (:meth:`mean_stiffness`). Their arrays are read-only. About 1 ms
-        for the paper's meshes (an SVD of the 2 n_s × n_m matrix [A; B], n_s r²
-        products, one integral over the path), BLAS on one thread
-        (:mod:`tgear.blas`: the SVD takes tens of ms on two)."""
+        stiffness (:meth:`mean_stiffness`). Their arrays are read-only. The work
+        is an SVD of the 2 n_s × n_m matrix [A; B], n_s r² products and one integral
+        over the path, BLAS on one thread (:mod:`tgear.blas`: on several threads the
+        SVD of a matrix this small is dominated by the threads' overhead)."""
         with one_blas_thread():
             spur = not np.any(self.B)
             basis = _tangent_basis(self.A, self.B)
