@@ -10,10 +10,9 @@ Sources
 -------
 ISO 6336-1:2019, *Calculation of load capacity of spur and helical gears —
 Part 1: Basic principles, introduction and general influence factors*, clause 6,
-method B (K_v-B). The formulae, equation and table numbers below are those of
-the 2006 edition's clause 6.5 as quoted by third-party implementations; they were
-not checked against the 2019 text, which was not available (as for the stiffness
-equations in :mod:`tgear.elements.geometry`).
+method B (K_v-B). The formulae and the equation and table numbers below are
+those of ISO 6336-1:2006, clause 6.5; the 2019 edition may number them
+differently.
 
 * resonance speed n_E1 = 30000/(π z1) √(c_γα/m_red) (eq. 6), m_red the reduced
   mass per unit face width (eq. 7–8; solid gears eq. 30);

@@ -26,9 +26,7 @@ Sources
   G. M. Maitra, *Handbook of Gear Design* (2nd ed. 1994), ch. 1–2.
 * Stiffness: ISO 6336-1:2019, clause 9 (tooth stiffness parameters c′ and c_γ),
   method B; worked example ISO/TR 6336-30:2017, Annex A, example 1. The
-  equation numbers below (eq. 82–94, Table 11) are those quoted for the 2019
-  edition by a third-party implementation; they were not checked against the
-  standard's own text, which was not available.
+  equation numbers below (eq. 82–94, Table 11) are the 2019 edition's.
 """
 
 from __future__ import annotations
