@@ -58,8 +58,8 @@ def modal_damping_matrix(M, K, zeta: float, rigid_tol_hz: float = 1e-2):
     Computed as C = W Wᵀ with W = M Φ diag(2 ζ ω_k)^½: M Φ as a sparse product
     and W Wᵀ by SciPy's BLAS ``dsyrk``, the library that ran the eigen-solution
     (NumPy bundles another OpenBLAS, whose threads wait on the first's still
-    spinning ones: a 420 × 420 product right after ``eigh`` took several times as
-    long on a 2-core machine).
+    spinning ones: a 420 × 420 product right after ``eigh`` is then several times
+    slower on a machine of few cores).
     """
     import scipy.sparse as sp
     from scipy.linalg.blas import dsyrk

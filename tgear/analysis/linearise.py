@@ -31,7 +31,7 @@ class LinearSystem:
     """Dense matrices of the linearised model at one speed (n_dof × n_dof).
 
     ``C_modal`` is computed when first read (its eigen-solution is the largest
-    part of a linearisation: ~25 ms at 420 DOFs); a reduced time integration
+    part of a linearisation at the paper models' size); a reduced time integration
     does not read it (:func:`tgear.dynamics.setup.setup_dynamics` damps the reduced
     model's own modes)."""
 

@@ -15,7 +15,7 @@
    mounting errors δe_R = −Vᵀ X_R enter the mesh through U.
 3. Quasi-static transmission error and mesh stiffness over one mesh period,
    solved when first read (a dynamic set-up with the nonlinear mesh reads
-   none of them: ~25 ms of its static solution).
+   none of them, and so saves a sizeable share of its static solution).
 
 Units SI. The bearing ``load`` is the force the journal transmits to the
 bearing (= −F_b0, the film force on the journal reversed), i.e. the external
@@ -524,7 +524,7 @@ def solve_static(model: Model, speed_rpm: float, *, n_positions: int = 24,
     (:mod:`tgear.blas`), the curves' solution too. ``workspace``: the buffers of the mesh
     evaluations (:func:`tgear.elements.mesh.mesh_workspaces` of ``model.mesh`` and
     ``backend``) for a caller that solves several speeds; None: made for this
-    solution (~0.3 ms with the kernels).
+    solution (small next to the solution itself).
     """
     if not (np.isfinite(speed_rpm) and speed_rpm > 0):
         from tgear.config import ConfigError
