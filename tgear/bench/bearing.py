@@ -55,7 +55,8 @@ def _median_time(fn, repeats, inner):
 
 
 def _inner(n, per_state_s):
-    """Calls per timed run: about 20 ms of work, at least 1."""
+    """Calls per timed run: enough work that the timer's resolution does not
+    matter, at least 1."""
     return max(1, int(0.02 / max(per_state_s * n, 1e-6)))
 
 

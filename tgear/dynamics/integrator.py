@@ -45,9 +45,9 @@ NonlinearForce = Callable[[np.ndarray, np.ndarray, float], tuple]
 
 
 def _lu_factor(a):
-    """LU factors (LAPACK getrf) of a small dense matrix: called directly, the
-    SciPy wrappers' own overhead (~15 µs a call in SciPy 1.17) was a tenth of a
-    time step. A singular matrix gives inf/NaN iterates, which Newton rejects."""
+    """LU factors (LAPACK getrf) of a small dense matrix, called directly: the
+    SciPy wrappers' own overhead is a sizeable share of a time step at these
+    sizes. A singular matrix gives inf/NaN iterates, which Newton rejects."""
     lu, piv, _ = _getrf(a)
     return lu, piv
 
@@ -133,8 +133,8 @@ class CondensedNewmark:
         A = self.c0 * self.M + self.c1 * self.C + self.K
         if self.dense:
             # A is dominated by M/(βΔt²) and well conditioned: its explicit inverse
-            # turns the per-step solve into one matrix-vector product (~4x faster
-            # than the two triangular solves at n ≈ 400)
+            # turns the per-step solve into one matrix-vector product (several times
+            # cheaper than the two triangular solves at n ≈ 400)
             Ainv = sla.inv(A, check_finite=False)
             self.solve = lambda b: Ainv @ b
             # x_lin = A⁻¹(F + M c0 x̃ + C (c1 x̃ − ṽ)) = P x̃ + Q ṽ + A⁻¹F with

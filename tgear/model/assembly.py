@@ -211,8 +211,8 @@ class Model:
 
     @cached_property
     def _body_masses(self) -> dict:
-        """:meth:`body_mass` of each shaft, computed once (~1 ms each: the
-        element mass matrices; read by every dynamic set-up's imbalance)."""
+        """:meth:`body_mass` of each shaft, computed once (from the element mass
+        matrices; read by every dynamic set-up's imbalance)."""
         return {k: self._body_mass(k) for k in self.shafts}
 
     def _body_mass(self, shaft: str) -> float:

@@ -61,7 +61,8 @@ def _gamma_of_phi(cphi, sphi, eps):
 @functools.lru_cache(maxsize=None)
 def gauss_legendre(n: int) -> tuple:
     """Gauss–Legendre nodes and weights on [−1, 1] (read-only, cached: NumPy's
-    ``leggauss`` costs ~0.5 ms a call, a third of a static bearing evaluation)."""
+    ``leggauss`` called each time would be a large share of a static bearing
+    evaluation)."""
     s, w = np.polynomial.legendre.leggauss(int(n))
     s.flags.writeable = w.flags.writeable = False
     return s, w
