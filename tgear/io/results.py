@@ -39,7 +39,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-if TYPE_CHECKING:   # xarray is imported where it is used: a run starts without it (0.3 s)
+if TYPE_CHECKING:   # xarray is imported where it is used: a run starts without its import cost
     import xarray as xr
 
 __all__ = ["ResultsError", "METADATA", "LINE_VARIABLES", "annotate", "save_results",

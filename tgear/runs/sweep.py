@@ -25,7 +25,7 @@ from tgear.analysis.signals import dynamic_coefficient, modulation_lines, rms
 from tgear.config import ConfigError
 from tgear.runs.options import ENGINES, RunOptions  # noqa: F401 (ENGINES: part of this API)
 
-if TYPE_CHECKING:   # xarray is imported where it is used: a run starts without it (0.3 s)
+if TYPE_CHECKING:   # xarray is imported where it is used: a run starts without its import cost
     import xarray as xr
 
 __all__ = ["simulate", "sweep", "run_to_dataset", "summary_variables", "run_one_speed",
