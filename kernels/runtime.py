@@ -1,8 +1,8 @@
 """The one Taichi initialisation of tgear (the package's only global state).
 
 Taichi is initialised lazily, on the CPU backend, in double precision, with the
-network version check off and the start-up banner silenced. Facts measured on
-this project's machines (docs/architecture.md §7):
+network version check off and the start-up banner silenced. Facts of Taichi 1.7
+on the CPU backend that shape it (docs/architecture.md §7):
 
 * the first kernel launch must happen on the thread that called ``ti.init``:
   :func:`ensure_taichi` calls ``ti.sync()`` right after the init;
@@ -10,26 +10,25 @@ this project's machines (docs/architecture.md §7):
   kernels gets a :class:`TaichiRuntimeError` telling it to use the spawn start
   method instead;
 * 64-bit default integers (``default_ip=ti.i64``) make the kernels' first launch
-  in a process 2–3× shorter. Taichi 1.7's offline cache keeps each kernel's LLVM
+  in a process much shorter. Taichi 1.7's offline cache keeps each kernel's LLVM
   IR, and every process runs LLVM's optimisation and code generation on it again
-  at the first launch; with 32-bit integers most of that time went to LLVM's
+  at the first launch; with 32-bit integers most of that time goes to LLVM's
   ScalarEvolution proving that the kernels' i32 index arithmetic does not
-  overflow (perf: ~36 % of the start-up's samples in SCEV and ConstantRange).
+  overflow (a profile of the start-up shows it in SCEV and ConstantRange).
   With integer literals of 64 bits the index sums are formed in i64 and there is
-  nothing to prove. Measured with a warm cache: the mesh kernel's first launch
-  5.8–6.3 s → 2.0–2.4 s, the time from a fresh process to the first time steps
-  11.1–14.3 s → 7.1–8.4 s; results bit-identical (flatter loops in the mesh kernel then
-  took it to 4.6–5.3 s: :mod:`tgear.kernels.mesh`). Range-for loops stay i32 in Taichi,
-  which warns at every literal bound ("Casting range_for boundary values from
-  i64 to i32"): :func:`ensure_taichi` filters exactly that warning, the only one
-  this choice causes (tgear's bounds are far below 2³¹). Kernels of the user's
-  own, compiled after tgear initialised Taichi, get i64 literals too.
+  nothing to prove; the results are bit-identical (start-up times:
+  docs/benchmarks.md; the mesh kernel's flat loops: :mod:`tgear.kernels.mesh`).
+  Range-for loops stay i32 in Taichi, which warns at every literal bound
+  ("Casting range_for boundary values from i64 to i32"): :func:`ensure_taichi`
+  filters exactly that warning, the only one this choice causes (tgear's bounds
+  are far below 2³¹). Kernels of the user's own, compiled after tgear
+  initialised Taichi, get i64 literals too.
 * Taichi 1.7 turns every kernel's Python source into its IR again in every
   process (the offline cache is keyed on that IR), and for each of the ~27 000
   AST nodes of tgear's kernels it formats a source excerpt for error messages
-  with :class:`textwrap.TextWrapper`: 0.5–0.6 s of a 3.4 s start-up, for 2 200
-  distinct lines. :func:`ensure_taichi` gives Taichi's AST module a wrapper that
-  remembers each line's wrapping (:func:`_remember_source_excerpts`, on Taichi
+  with :class:`textwrap.TextWrapper`: a sizeable share of tgear's start-up, for
+  2 200 distinct lines. :func:`ensure_taichi` gives Taichi's AST module a wrapper
+  that remembers each line's wrapping (:func:`_remember_source_excerpts`, on Taichi
   1.7 only); the messages are unchanged.
 """
 
@@ -134,16 +133,16 @@ def _remember_source_excerpts(ti) -> bool:
 
     Why: Taichi 1.7 re-parses every kernel in every process and, for each AST
     node, wraps its source line and caret line for a possible error message,
-    making a new ``TextWrapper`` per node: 0.5–0.6 s of tgear's 3.4 s start-up
-    went there, for 2 200 distinct lines (module docstring). Remembering each
-    line's wrapping removes that time; the messages stay the same
+    making a new ``TextWrapper`` per node: a sizeable share of tgear's start-up,
+    for 2 200 distinct lines (module docstring). Remembering each line's wrapping
+    removes that share; the messages stay the same
     (tests/test_runtime.py).
 
     How: the module attribute ``TextWrapper`` of Taichi's private module
     ``taichi.lang.ast.ast_transformer_utils`` is replaced, the only change to
     Taichi. Only on Taichi ``EXCERPT_PATCH_TAICHI`` and only where that attribute
     is still :class:`textwrap.TextWrapper`: on another version, or without the
-    module or the attribute, Taichi is left unpatched (start-up ~0.5 s longer,
+    module or the attribute, Taichi is left unpatched (a longer start-up,
     nothing else changes) with a one-line warning."""
     try:
         from taichi.lang.ast import ast_transformer_utils as utils
@@ -159,7 +158,7 @@ def _remember_source_excerpts(ti) -> bool:
     found = "no ast_transformer_utils.TextWrapper" if current is None else f"its {current!r}"
     warnings.warn(f"tgear: Taichi {'.'.join(map(str, version)) or '?'} ({found}): source excerpts "
                   f"not remembered (written for Taichi {EXCERPT_PATCH_TAICHI[0]}."
-                  f"{EXCERPT_PATCH_TAICHI[1]}); kernels compile ~0.5 s slower",
+                  f"{EXCERPT_PATCH_TAICHI[1]}); kernels compile more slowly",
                   RuntimeWarning, stacklevel=2)
     return False
 
@@ -234,11 +233,11 @@ def prepared_launch(kernel, *args, ordinary=None):
     ("prepared" or "plain").
 
     Taichi's ordinary call re-inspects and re-packs every argument at every
-    launch: tens of µs of Python for a one-array kernel on a 2-core machine, where the
-    launch itself costs ~6 µs (``tgear bench --only profile``: ``kernel_impl.py``
-    was a third of a time step). The solver's kernels are called with the same
-    arguments every time — one persistent work array whose contents change, and
-    fixed scalars — so the launch context is built once here (the arguments set
+    launch: for a one-array kernel that Python work costs several times the launch
+    itself, and it shows in a time step's profile (``tgear bench --only profile``:
+    ``kernel_impl.py``; docs/benchmarks.md). The solver's kernels are called with
+    the same arguments every time — one persistent work array whose contents
+    change, and fixed scalars — so the launch context is built once here (the arguments set
     as Taichi's ``Kernel.launch_kernel`` sets them, taichi 1.7) and each call is
     the compiled kernel's launch alone. The arrays must stay allocated and
     C-contiguous (they are kept referenced here); writes into them are seen by
