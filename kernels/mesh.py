@@ -7,8 +7,8 @@ positions) is one launch.
 
 How it is fast (docs/architecture.md §7)
 -----------------------------
-* One ndarray argument (each costs ~20 µs here: three of them made the launch
-  ~40 µs dearer): the work array [packed static | X | out] of a
+* One ndarray argument (each ndarray argument adds a sizeable share to the cost
+  of a launch: docs/benchmarks.md): the work array [packed static | X | out] of a
   :class:`MeshWorkspace`, with the packed static array of the mesh
   (:func:`pack_static`, copied in once per workspace), the inputs X = [θ1, q]
   (B, 1 + n_m) and the packed outputs (B, n_out); the per-point outputs are
@@ -16,7 +16,8 @@ How it is fast (docs/architecture.md §7)
   (:class:`tgear.kernels.forces.ForcesWorkspace` holds the dynamics'), or a
   :class:`MeshWorkspaces` for the batch sizes it evaluates, passed as
   ``workspace=`` to :func:`mesh_contact`; without one, a call makes a fresh
-  workspace (~0.3 ms more: the packed array and the prepared launch).
+  workspace (a dearer call: the packed array and the prepared launch are made
+  again).
   :func:`mesh_contact` copies the outputs. Nothing is kept on the mesh or in this
   module but the compiled kernel.
 * Within a group of slices that share the pinion element, the gear element and
@@ -25,22 +26,22 @@ How it is fast (docs/architecture.md §7)
   a_j = A_j·q costs 8 dot products per group, and the generalised force and
   K_M follow from moments of the per-slice sums over the group,
   Σ_j S_j t_j^r (r ≤ 6): K_group = Cᵀ H C with C = [α; β] (8 × 24) and the
-  8 × 8 moment matrix H. The assembly cost no longer grows with n_slices, no
+  8 × 8 moment matrix H. The assembly cost does not grow with n_slices, no
   atomics are needed and no n_m-long dense vectors are touched per slice.
-* Ndarrays, not fields: fields index ~4× faster, but a kernel bound to per-mesh
+* Ndarrays, not fields: fields index faster, but a kernel bound to per-mesh
   fields is recompiled for every mesh (template arguments), and at the model's
-  size (a few hundred points) the call is launch-bound (~45 µs) anyway.
+  size (a few hundred points) the call is launch-bound anyway (docs/benchmarks.md).
 * Loops shaped for the first launch. Taichi 1.7 caches a kernel's LLVM IR, and
   every process runs LLVM's optimisation and code generation on it again at the
   kernel's first launch, which grows with the number of nested loops (not with
   their trip counts): the assembly below uses flat loops (the K_M triangle, W and
   the line sums). With these and ``default_ip=ti.i64`` (kernels/runtime.py) the
-  first launch with a warm cache is about ten times shorter (CHANGELOG.md 0.1.0).
+  first launch with a warm cache is much shorter (start-up: docs/benchmarks.md).
 * Two top-level loops: (b, chunk) computes every point of a chunk of slices
   and the chunk's partial moments; then per b the partials are reduced per
   group and scattered into Σ f V and K_M. Small problems run both loops
-  serialized (no thread-pool overhead, ~80 µs per parallel loop on these
-  machines); large ones (B·n_points ≥ ``PARALLEL_POINTS``) in parallel.
+  serialized (no thread-pool overhead, which every parallel loop pays at each
+  launch); large ones (B·n_points ≥ ``PARALLEL_POINTS``) in parallel.
 
 Packed static array (f64): a header of ``HEADER`` values (see ``_H``), then per
 slice (t, shift, lead, weight), per group (α_0..α_3, β_0..β_3 on 24 local DOFs,
@@ -67,9 +68,10 @@ from tgear.elements.mesh_state import MeshState
 __all__ = ["mesh_contact", "MeshWorkspace", "MeshWorkspaces", "pack_static", "PARALLEL_POINTS"]
 
 PARALLEL_POINTS = 200_000
-"""B · n_points from which the loops run on the thread pool. Measured on the 2-core
-machines (docs/mesh.md): serial wins up to ~2e4 points (one state of 1.3e5 points is
-still 10 % faster serial), parallel wins from ~3e5 (batches)."""
+"""B · n_points from which the loops run on the thread pool, from the serial and
+parallel timings of ``tgear bench --only mesh`` on a machine of few cores
+(docs/benchmarks.md, docs/mesh.md): serial wins up to ~2e4 points and still for one
+state of 1.3e5 points, parallel wins from ~3e5 (batches)."""
 
 _H = {name: i for i, name in enumerate(
     ("n_s", "n_k", "n_m", "n_g", "n_c", "n_tab", "k_min", "z1", "z2", "xi_A", "xi_E", "p_bt",
@@ -84,7 +86,7 @@ _kernel = None
 
 def pack_static(mesh) -> np.ndarray:
     """The packed static array of ``mesh`` (module docstring): a pure function of
-    the mesh (~0.1 ms for the paper's), made for each :class:`MeshWorkspace`."""
+    the mesh, made for each :class:`MeshWorkspace`."""
     g = mesh.groups
     chunks = _chunks(mesh)
     ng, nc = len(g["start"]), len(chunks)
@@ -445,7 +447,7 @@ def _build(ti):
                 w[col] = w[col] + v
             if need_K:
                 # W = H C (H the moment matrix): one loop over the DOFs, the 8 rows
-                # unrolled (8 loops cost ~0.4 s more at the first launch)
+                # unrolled (8 loops would lengthen the first launch)
                 for i in range(24):
                     for p in ti.static(range(8)):
                         v = 0.0
@@ -453,7 +455,7 @@ def _build(ti):
                             v += mom[ti.static(_moment_index(p, qq))] * w[base + 24 * qq + i]
                         w[o_w + 24 * p + i] = v
                 # K_group = Cᵀ W (symmetric): the pairs m ≥ i of one flat loop, in the
-                # order of the loop in a loop it replaces (~0.5 s less at the first launch)
+                # order of the loop in a loop it replaces (a shorter first launch)
                 for t_ in range(576):
                     i = t_ // 24
                     m = t_ % 24
@@ -474,8 +476,8 @@ def _build(ti):
         for kk in range(n_k):
             w[o_L + kk] = 0.0
         # one flat loop over the points p = kk n_s + j, each line summed in the order
-        # of j (a loop per line cost ~1 s more of LLVM at the first launch of this
-        # kernel and ~0.8 s at the forces kernel's)
+        # of j (a loop per line would add LLVM work at the first launch of this
+        # kernel and of the forces kernel)
         for p in range(n_p):
             kk = p // n_s
             w[o_L + kk] = w[o_L + kk] + w[o_d + n_p + p]
