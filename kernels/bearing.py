@@ -19,9 +19,10 @@ status: 0 ok, 1 ε ≥ 1 somewhere on the journal, 2 non-finite input (set here,
 Python, before the launch); rows with status ≠ 0 hold zeros. Taichi is initialised
 lazily through :func:`tgear.kernels.runtime.ensure_taichi` at the first call.
 
-Cost on the project's 2-core machines: a launch is ~15 µs plus ~8 µs per array
-argument; a parallel top-level loop adds ~80–130 µs of thread-pool overhead, so
-small batches run a serial variant of each kernel (``SERIAL_BELOW_*``).
+Cost: a launch has a fixed part plus a part per array argument, and a parallel
+top-level loop adds the thread pool's overhead, large next to the work of a few
+bearing states, so small batches run a serial variant of each kernel
+(``SERIAL_BELOW_*``; the timings: docs/benchmarks.md).
 """
 
 # no `from __future__ import annotations`: Taichi reads the annotations as objects
@@ -237,8 +238,8 @@ def force_packed(work):
 
     Columns 0–8 are read (state, then the bearing's [R, L, C, μ]); columns 9–19
     are written ([F, J, status], as in :func:`force_many`). One array argument
-    makes this the cheapest launch (~30 µs for 4 bearings instead of ~45 µs with
-    three arrays): the solver keeps ``work`` and refreshes columns 0–4.
+    makes this the cheapest launch (cheaper than three arrays: docs/benchmarks.md):
+    the solver keeps ``work`` and refreshes columns 0–4.
     """
     if not (isinstance(work, np.ndarray) and work.dtype == np.float64 and work.ndim == 3
             and work.shape[2] == PACKED_WIDTH and work.flags.c_contiguous):

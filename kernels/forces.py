@@ -4,10 +4,10 @@ eq. P1) and every short bearing (P4) of m states in one launch.
 The time integration evaluates f_S(x_S, v_S, t) — the forces on the nonlinear
 DOFs, the mesh block first, then (u_x, u_y) of each journal — one to three times
 a step. Evaluated by the mesh kernel and the bearing kernel separately, a call
-was two launches and ~25 NumPy operations of gathering (the journal states out of
-x_S, the bearing forces and Jacobians into f and the tangent, the sums over the
-contact points for the tangent, the contact-loss counts), about 25 µs of Python
-for ~10 µs of computation on the paper's models. Here one launch reads x_S, v_S
+would be two launches and ~25 NumPy operations of gathering (the journal states
+out of x_S, the bearing forces and Jacobians into f and the tangent, the sums over
+the contact points for the tangent, the contact-loss counts): on the paper's
+models, more Python than computation. Here one launch reads x_S, v_S
 and θ1 of each state and writes f_S in the solver's order, the journals'
 Jacobians, the film forces and a status, and leaves in the mesh work array the
 slice sums, the force per line and the counts that the tangent and the

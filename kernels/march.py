@@ -209,7 +209,7 @@ def _build():
                                 t_new = t0 + u0 * dt + h
                                 # phase 0: the step; phase 1: the restart after it. One
                                 # call of newton (the force evaluation inlined once:
-                                # each inlined copy costs ~17 s of compilation)
+                                # each inlined copy adds much to the compilation)
                                 for phase in range(2):
                                     go = 0
                                     t_eval = t_new + shift * dt
