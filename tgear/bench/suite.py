@@ -329,8 +329,8 @@ processes (1: this process; more: a spawn process pool, each worker sweeping its
 chunks of speeds: 2 chunks per worker), the batch's engine ("auto": the compiled
 steps, :mod:`tgear.dynamics.march`; "numpy": their NumPy twin)). Worker processes
 are left out since the steps are compiled: each worker would load the compiled
-kernel again (seconds even from a warm cache) and the kernel already
-uses both cores."""
+kernel again (a long first launch even from a warm cache) and the kernel
+already uses the machine's cores."""
 
 
 def bench_sweep(n_speeds=32, *, config="paper_spur", speed_range=SWEEP_SPEEDS,
