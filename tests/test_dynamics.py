@@ -82,10 +82,10 @@ def test_spur_entry_overshoot_converges_with_the_time_step():
     Δ cannot change instantly: the mesh force overshoots towards k_d/k_s (= 1.75
     with ISO's square wave) even at low speed. With ``resolve_contact_events``
     the driver resolves the entry and exit instants (the step is split there and
-    the acceleration restarts with the new contact set), so R no longer depends on
-    where the jump falls inside a step: R agrees within 2 % for 256, 512 and 1024 steps per mesh period (it
-    drifted at first order, 1.93 → 2.02 → 2.07, without the event resolution),
-    and sits within 10 % of k_d/k_s (the ringing left by the previous pair's exit
+    the acceleration restarts with the new contact set), so R does not depend on
+    where the jump falls inside a step: R agrees within 2 % for 256, 512 and 1024
+    steps per mesh period (without the event resolution it drifts at first order,
+    1.93 → 2.02 → 2.07), and sits within 10 % of k_d/k_s (the ringing left by the previous pair's exit
     has not died out at the next entry: the single-pair zone lasts
     (2 − ε_α) T_m ≈ 1.9 ms at 300 rpm, the mesh mode's decay time ≈ 2.4 ms).
     """
@@ -122,16 +122,15 @@ def test_contact_events_never_make_near_zero_sub_steps():
 
 
 def test_contact_event_a_hair_off_a_step_boundary_changes_nothing(spur):
-    """Regression: the spur line's entry falls on a step boundary
-    (phase 0). The driver used to compare an accumulated time t += Δt with the
-    closed-form instants (m + φ) T_m; the rounding drift put the event ~1e-9 Δt
-    inside a step after ~8000 steps at 5013 rpm, and the sub-step of that length
-    turned the Newton tolerance into a velocity error γ/(βh) δ of metres per
-    second: the journal left its clearance (or Newton failed) after 8-22
-    revolutions. Moving the entry 2e-9 Δt off the boundary reproduces it at
-    once (the mesh force then differed by 6 kN within 3 mesh periods); now the
-    event snaps onto the boundary and both runs agree to 1e-6 of the static mesh
-    force and 1e-12 m in the journal positions."""
+    """The spur line's entry falls on a step boundary (phase 0). Compared with
+    an accumulated time t += Δt, the closed-form instants (m + φ) T_m would drift
+    by rounding to ~1e-9 Δt inside a step after ~8000 steps at 5013 rpm, and a
+    sub-step of that length turns the Newton tolerance into a velocity error
+    γ/(βh) δ of metres per second: the journal leaves its clearance (or Newton
+    fails) after 8-22 revolutions. Moving the entry 2e-9 Δt off the boundary
+    makes such a sub-step at once (without the snap the mesh force differs by
+    6 kN within 3 mesh periods); the event snaps onto the boundary and both runs
+    agree to 1e-6 of the static mesh force and 1e-12 m in the journal positions."""
     s = setup_dynamics(spur, 5013.0, steps_per_mesh=32, resolve_contact_events=True)
     N = s.steps_per_mesh
     exit_phase = s.event_phases[1]

@@ -31,8 +31,8 @@ def test_reduced_R_and_rms_converge_to_full_model(spur):
     """At the contact-loss resonance (5500 rpm, nonlinear films and mesh), R and
     the RMS reactions of the reduced model approach the full model's as the
     cutoff rises. Measured at 24 kHz: R +0.23 %, RMS 0.11 % (+0.24 %, 0.12 % with
-    the projected full-model damping used before); at 50 kHz +0.02 % /
-    0.013 % (with the projected damping); bounds 0.5 % at 24 kHz (the config
+    the full model's damping projected instead); at 50 kHz +0.02 % / 0.013 %
+    (with the projected damping); bounds 0.5 % at 24 kHz (the config
     documentation's claim) and 0.1 % at 50."""
     speed, n = 5500.0, 64
     full = run_dynamics(setup_dynamics(spur, speed, steps_per_mesh=n), **RUN)

@@ -1,8 +1,8 @@
 """The reference runs (tests/reference_runs.py) reproduce the stored numbers.
 
-The set was written before a restructuring of the solver that must not change
-results; the same engine must give the same numbers to 1e-11 of each
-quantity's largest magnitude (the bound already agreed between the engines,
+The set guards the solver's results against changes of its code that must
+leave them as they are: the same engine must give the same numbers to 1e-11 of
+each quantity's largest magnitude (the bound between the engines,
 tests/test_batch.py, is 1e-9 over longer runs).
 """
 

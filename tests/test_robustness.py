@@ -1,5 +1,5 @@
 """Robustness to bad input, property-based (hypothesis): configs, results files and
-bearing states either work or fail with the project's own error, never with a crash.
+bearing states either work or fail with tgear's own error, never with a crash.
 
 Properties, each over generated input:
 
@@ -12,8 +12,8 @@ Properties, each over generated input:
 * bearing forces (``ShortBearing.force``, both backends): finite arrays or
   :class:`tgear.BearingError`, never NaN/inf.
 
-Example counts are kept small (``settings`` per test) so the file runs in well
-under a minute; hypothesis' database replays any failure it found first.
+Example counts are kept small (``settings`` per test) so the file stays quick;
+hypothesis' database replays any failure it found first.
 """
 
 import copy
@@ -724,7 +724,8 @@ def test_bearing_force_on_arrays(backend, states):
 
 @pytest.mark.parametrize("backend", ["numpy", "taichi"])
 def test_overflowing_finite_states_raise(backend):
-    """Finite but overflowing states (|v| ~ 1e308 m/s) used to give NaN forces."""
+    """Finite but overflowing states (|v| ~ 1e308 m/s) raise a BearingError, never
+    give NaN forces."""
     with np.errstate(all="ignore"), pytest.raises(BearingError, match="overflowed"):
         BEARING.force(0.5 * C, 0.0, 1e308, 0.0, 500.0, backend=backend)
 
@@ -735,8 +736,8 @@ AT_THE_WALL = (-4.902327156477089e-05, -5.676018714809461e-05, 0.0, 0.0, 0.0)
 
 @pytest.mark.parametrize("backend", ["numpy", "taichi"])
 def test_eccentricity_rounding_to_one(backend):
-    """The kernel used to test x² + y² ≥ C² while ε = √(x² + y²)/C rounded to 1 here
-    (1 − ε² = 0, NaN forces); it now tests ε itself."""
+    """Here x² + y² < C² while ε = √(x² + y²)/C rounds to 1 (1 − ε² = 0): the
+    kernel tests ε itself, not x² + y² ≥ C², so the forces are never NaN."""
     _force_or_bearing_error(backend, *AT_THE_WALL)
 
 

@@ -391,7 +391,7 @@ def test_rigid_body_position_solves_each_shafts_equations(spur):
 def test_static_converges_on_a_model_ten_thousand_times_stiffer():
     """E × 1e4 (shafts and, with the Weber law, the teeth 1e4 × stiffer): the residual
     of the static Newton cannot fall below its round-off floor 16 ε |K| |U|, which the
-    convergence test now accepts; the solution balances the torque: the mesh force is
+    convergence test accepts; the solution balances the torque: the mesh force is
     C_m / (R_b1 cos β_b) within 1e-6 (the body's rigid rotation carries the torque)."""
     import math
     model = build_model(tgear.load_config("paper_spur", overrides={"material.youngs_modulus_MPa": 2.1e9}))
