@@ -3,7 +3,7 @@
 Widgets work without a kernel (their comms are dummies), so a test sets widget
 values, clicks buttons through their handlers and waits for the worker thread.
 Two tests run the real solver on tiny sweeps (2-3 speeds, 16 steps per mesh
-period, 1 transient + 1 recorded revolution, ~3 s a speed); the others replace
+period, 1 transient + 1 recorded revolution); the others replace
 the sweep by ``tests/synthetic.py`` Datasets of the same schema.
 """
 

@@ -16,7 +16,7 @@ Tiers and tolerances (each stated where it is asserted):
 * equilibrium, symmetry and errors.
 
 The force databases of this module are built in a temporary cache folder
-(``TGEAR_CACHE_DIR``) on small grids, so the module runs in well under a minute.
+(``TGEAR_CACHE_DIR``) on small grids, so the module stays quick.
 """
 
 import math
@@ -171,8 +171,8 @@ RB_S = {1.0: (1.33, 0.631, 0.264, 0.121, 0.0446, 0.0188, 0.00474),
         0.25: (16.2, 7.57, 2.83, 1.07, 0.261, 0.0736, 0.0101)}
 # Attitude angles (deg) of the same table as reproduced in the design handbooks
 # (e.g. Shigley's Mechanical Engineering Design, table of Raimondi & Boyd's full
-# bearing). NOT retrieved by the search tool: quoted from the printed table; this
-# solver reproduces every entry to < 0.6°, which is the cross-check.
+# bearing), quoted from the printed table; this solver reproduces every entry to
+# < 0.6°, which cross-checks the transcription.
 RB_PHI = {1.0: (79.5, 74.02, 63.10, 50.58, 36.24, 26.45, 15.47),
           0.5: (81.62, 74.94, 61.45, 48.14, 33.31, 23.66, 13.75),
           0.25: (82.31, 75.18, 60.86, 46.72, 31.04, 21.85, 12.22)}
@@ -388,7 +388,7 @@ def test_database_matches_direct_and_twin():
 
 @pytest.mark.slow
 def test_database_default_grid():
-    """Default grid (96 × 12) and table (28 × 64), L/D = 0.714 (~12 s to build), 300
+    """Default grid (96 × 12) and table (28 × 64), L/D = 0.714 (a long build), 300
     random moving journals up to ε = 0.95 against the direct solve: median < 3e-4;
     max < 1e-3 (ε < 0.5), 3e-3 (0.5–0.8), 6e-3 (0.8–0.9), 8e-3 (0.9–0.95)
     (observed 4e-4, 1.2e-3, 3.2e-3, 4.2e-3; docs/finite_bearing.md)."""

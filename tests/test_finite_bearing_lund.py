@@ -48,7 +48,7 @@ docs/finite_bearing.md). Plausibly the precision of Lund & Thomsen's 1978
 finite-difference grid; ROSS accepts these rows at rtol 6 % + atol 0.06.
 
 Also: kernel vs twin on grooved films (< 1e-9), the API of the groove option.
-Runs in ~10 s on 2 cores (direct solves only: a grooved film has no database).
+Direct solves only: a grooved film has no database.
 """
 
 import math

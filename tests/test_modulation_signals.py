@@ -122,7 +122,7 @@ def test_analysed_signals_carry_the_known_modulation():
 
 @pytest.fixture(scope="module")
 def run(paper_spur_model):
-    """~3 s: one recorded revolution after one of transient, 16 steps per mesh."""
+    """One recorded revolution after one of transient, 16 steps per mesh."""
     return simulate(paper_spur_model, 3000.0, "nonlinear", steps_per_mesh=16,
                     max_transient_revolutions=1, record_revolutions=1, engine="python")
 

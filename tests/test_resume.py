@@ -19,7 +19,7 @@ from tgear.io.results import load_results
 from tgear.runs.store import SweepStore, fingerprint, load_partial_sweep
 
 #: a cheap sweep: linear films, 8 steps per mesh period, one transient and one
-#: recorded revolution (a few seconds per speed on 2 cores)
+#: recorded revolution
 CHEAP = ["paper_spur", "--bearing-model", "linear", "--steps-per-mesh", "8",
          "--set", "solver.max_transient_revolutions=1", "--set", "solver.record_revolutions=1",
          "--quiet"]

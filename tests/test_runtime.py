@@ -122,7 +122,7 @@ def test_prepared_launch_falls_back_to_the_ordinary_call(monkeypatch):
 
 @pytest.mark.slow
 def test_kernels_compile_with_i64_literals_and_no_taichi_warning(tmp_path):
-    """``default_ip=ti.i64`` (kernels/runtime.py: the first launches 2–3× shorter):
+    """``default_ip=ti.i64`` (kernels/runtime.py: much shorter first launches):
     a fresh process with an empty offline cache compiles the start-up path's
     kernels (mesh, bearings, forces), the compiled batch's kernel and a
     literal-bound loop of its own without a Taichi warning — neither "may lose

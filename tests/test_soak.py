@@ -3,7 +3,7 @@
 The sweep runs in a fresh process (its RSS is not the test runner's), with the
 store that ``tgear sweep`` uses (every speed written to disk as it finishes),
 and samples its resident set size after every speed. Cheap settings keep it
-near 2 minutes: linear films, 8 steps per mesh period, one recorded revolution.
+short: linear films, 8 steps per mesh period, one recorded revolution.
 
 Asserted: all 200 speeds finish; RSS grows < 10 % from the 20th speed (after the
 kernels and caches are warm) to the end; the peak stays below 2 GiB; the sweep

@@ -147,8 +147,8 @@ def test_rack_root_half_angle_two_constructions():
 
 def test_sainsot_table_against_an_independent_transcription():
     """Sainsot et al. (2004) Table 1 evaluated at h_f = 1.4, θ_f = 0.12 and 0.18 against the
-    values L* = 6.87, M* = 1.05 … 1.09 of an independent re-implementation (a gear-contact
-    project's verification notes in the public code index), to their 3 digits."""
+    values L* = 6.87, M* = 1.05 … 1.09 in the verification notes of an independent
+    re-implementation, to their 3 digits."""
     L, M, _, _ = sainsot_coefficients(1.4, 0.12)
     assert L == pytest.approx(6.87, abs=0.01) and M == pytest.approx(1.05, abs=0.01)
     L, M, _, _ = sainsot_coefficients(1.4, 0.18)
