@@ -17,7 +17,7 @@ K_ij = k_ij C/W, B_ij = c_ij C ω/W (= :class:`BearingEquilibrium`'s ``K_bar``,
 Frame mapping (derived, not copied): Lund & Thomsen put x along the load and y
 perpendicular to it, the journal turning from x towards y; tgear's bearing frame
 (docs/architecture.md §5, tgear/elements/bearing.py) has Ω > 0 turning from +x towards +y, θ from +x,
-k_ij = −∂F_i/∂q_j, c_ij = −∂F_i/∂q̇_j. With the load along our +x and Ω > 0 the two
+k_ij = −∂F_i/∂q_j, c_ij = −∂F_i/∂q̇_j. With the load along tgear's +x and Ω > 0 the two
 frames coincide, so K_ij(L&T) = k_ij C/W for every ij, no sign changes, and the
 grooves sit at θ = 90° and 270°. ROSS's map (Kxx = kyy, Kxy = −kyx, Kyx = −kxy,
 Kyy = kxx) is the same rule for a frame rotated by 90° (load along −y, grooves at
@@ -39,7 +39,7 @@ Tolerances (|ours − table| ≤ max(rtol·|table|, atol), per coefficient, grid
   the large terms, and five units of the table's last printed digit.
 
 So the 2 % target is reached on K_xx, K_xy, K_yy, B_xx and NOT on B_xy, B_yy (nor
-on K_yx in relative terms), and the gap is not our grid: it is systematic (ours
+on K_yx in relative terms), and the gap is not tgear's grid: it is systematic (tgear's
 0.5–3.1 % higher on every row, the same sign on every grid) and stays there on
 288 × 48 (B_xy, B_yy at most 2.5 %, 2.7 %) and 576 × 96 (2.2 %, 2.5 %), while the
 grid moves these coefficients by ≤ 1.4 % (the free boundary's staircase: not
@@ -98,7 +98,8 @@ def load_for(b, S):
 
 
 def lund_row(b, S, backend="taichi"):
-    """Our (ε, φ in degrees, K_xx … B_yy) at S, the load along +x (Lund's frame = ours)."""
+    """tgear's (ε, φ in degrees, K_xx … B_yy) at S, the load along +x (Lund's frame =
+    tgear's)."""
     W = load_for(b, S)
     eq = b.equilibrium([W, 0.0], OMEGA, backend=backend)
     assert abs(b.raimondi_boyd_sommerfeld([W, 0.0], OMEGA) - S) < 1e-12 * S
@@ -124,7 +125,7 @@ def test_lund_thomsen_two_axial_groove(ld, row):
 
 
 def test_grid_independence():
-    """The distance to the table is not our discretisation error: from 144 × 24 to
+    """The distance to the table is not tgear's discretisation error: from 144 × 24 to
     288 × 48 every coefficient moves by < 0.3 % of the row's largest one (observed
     ≤ 0.11 %), B_xy and B_yy each by < 0.6 % (observed ≤ 0.3 %), ε by < 2e-4 and φ
     by < 0.05° (two rows of the table, where B_yy is furthest from it); the B_yy gap

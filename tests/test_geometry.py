@@ -131,7 +131,7 @@ def test_iso_example_virtual_teeth_and_factors():
 def test_iso_example_stiffness_to_printed_digits():
     """c′_th, c′, c_γα with C_M = 0.8, C_R = 1, C_B = 0.9: relative 5e-4 (printed digits).
 
-    Our ε_α (1.54934, exact tip diameters) is 1.6e-4 above the example's 1.54909;
+    tgear's ε_α (1.54934, exact tip diameters) is 1.6e-4 above the example's 1.54909;
     the test below shows the example rounded d_a to 0.01 mm.
     """
     table = iso_example().iso_stiffness_table(CM=0.8, CR=1.0, CB=0.9)

@@ -118,7 +118,7 @@ def lund_threshold(k, c, m):
 
 
 def test_rigid_rotor_short_bearing_stability_threshold():
-    """Rigid rotor on two short bearings: the speed at which our complex modes
+    """Rigid rotor on two short bearings: the speed at which tgear's complex modes
     (coefficients from the kernel's equilibrium) cross to instability equals the
     closed-form Lund threshold computed with Friswell's closed-form coefficients
     (1 %). Above ε ≈ 0.76 the short-bearing rotor is stable at any speed."""
@@ -222,7 +222,7 @@ def test_short_bearing_rigid_rotor_published_threshold():
     an elastic rotor in journal bearings with flexible, damped supports", J. Appl.
     Mech. 32 (1965); Childs, *Turbomachinery Rotordynamics*, 1993, §3: the
     short-bearing onset curve ends at ε ≈ 0.756). With the film coefficients of
-    our kernel, ω_s² (the whirl frequency squared at onset) changes sign at
+    tgear's kernel, ω_s² (the whirl frequency squared at onset) changes sign at
     ε = 0.756 ± 0.003, and ω_s/Ω at ε = 0.01 is 0.5 within 1 %."""
     b = ShortBearing(0.07, 0.035, 75e-6, 0.01, "B")
 

@@ -7,7 +7,8 @@ live in :mod:`tgear.analysis.eigen` and are re-exported here.
 The model-level entry point :func:`modal` linearises the model at its static
 solution for a speed (mean mesh stiffness, bearing K_b, C_b, gyroscopic terms).
 It and :func:`campbell`, :func:`stability_threshold` run BLAS on one thread
-(:mod:`tgear.blas`: the dense eigen-problems are ~10× slower on two).
+(:mod:`tgear.blas`: on more threads the dense eigen-problems are many times
+slower).
 """
 
 from __future__ import annotations

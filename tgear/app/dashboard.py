@@ -56,7 +56,7 @@ from tgear.runs.sweep import sweep as run_sweep
 __all__ = ["Dashboard", "Run", "PARAMETERS", "QUICK_ENV", "QUICK_OVERRIDES", "quick_mode",
            "figure_png"]
 
-#: environment variable of the notebooks' reduced resolution (CI)
+#: environment variable of the notebooks' reduced resolution (a check that they run)
 QUICK_ENV = "TGEAR_NOTEBOOK_QUICK"
 #: the reduced resolution: 2 speeds, 16 steps per mesh period, 1 + 1 revolutions
 QUICK_OVERRIDES = {
