@@ -10,8 +10,6 @@ import pytest
 
 import tgear
 from tgear.dynamics.setup import continued_state, setup_dynamics
-from tgear.runs.options import RunOptions
-from tgear.runs.sweep import _simulate
 
 OPTS = dict(steps_per_mesh=16, max_transient_revolutions=3, record_revolutions=1)
 
@@ -32,18 +30,28 @@ def test_continued_state_keeps_the_elastic_part_and_scales_velocities(model):
 
 
 def test_continuation_reaches_the_same_steady_state(model):
-    opts = RunOptions(**OPTS)
-    _, state = _simulate(model, 3000.0, "nonlinear", opts)
-    fresh, _ = _simulate(model, 3250.0, "nonlinear", opts)
-    cont, _ = _simulate(model, 3250.0, "nonlinear", opts, previous=state)
-    assert cont.attrs["continued_from_rpm"] == 3000.0
-    assert np.isnan(fresh.attrs["continued_from_rpm"])
+    """From the final state of 3000 rpm (continued_state) the run at 3250 rpm ends in
+    the steady state of a run from rest: R and the RMS bearing reactions within the
+    steady-state tolerance, though the records start elsewhere."""
+    from tgear.dynamics import run_dynamics
+    run = dict(max_transient_revolutions=3, record_revolutions=1)
+    s0 = setup_dynamics(model, 3000.0, steps_per_mesh=16)
+    s1 = setup_dynamics(model, 3250.0, steps_per_mesh=16)
+    U, V = run_dynamics(s0, **run).final_state
+    fresh = run_dynamics(s1, **run)
+    cont = run_dynamics(s1, initial=continued_state(s1, (U, V, s0.static.displacement, 3000.0)),
+                        **run)
     tol = model.config.solver.steady_tolerance
-    assert float(cont.dynamic_coefficient) == pytest.approx(float(fresh.dynamic_coefficient),
-                                                             rel=tol)
-    np.testing.assert_allclose(cont.bearing_reaction_rms, fresh.bearing_reaction_rms, rtol=tol)
+
+    def summary(tr):
+        return (tr.mesh_force_peak / s1.static.mesh_force,
+                np.sqrt(np.mean(np.sum(tr.bearing_force ** 2, -1), 0)))
+    (R0, rms0), (R1, rms1) = summary(fresh), summary(cont)
+    assert R1 == pytest.approx(R0, rel=tol)
+    np.testing.assert_allclose(rms1, rms0, rtol=tol)
+    assert cont.transient_revolutions <= fresh.transient_revolutions
     # it did start elsewhere: the first recorded samples differ
-    assert not np.array_equal(cont.mesh_force.values, fresh.mesh_force.values)
+    assert not np.array_equal(cont.mesh_force, fresh.mesh_force)
 
 
 def test_sweep_with_continuation(model):
