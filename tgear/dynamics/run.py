@@ -415,7 +415,7 @@ class RunTracker:
                 if self.phase[b] == Phase.SHOOTING:
                     self.shoot(b, n, failure=steps.failed[b])
             self.record_rows(idx, rows, n, N)
-            if n % self.n_period == 0 if self.n_period else False:
+            if self.n_period and n % self.n_period == 0:
                 for b in list(self.waiting):
                     self.steps.set_state(b, self.waiting.pop(b), n)
             t = rows[:, -1, lay["t"]]
